@@ -1,0 +1,128 @@
+"""The implicit function of a triangle mesh: signed distance, gradient, closest point.
+
+One ``igl.AABB`` is built per mesh, when the ``MeshImplicit`` is made, and kept.
+Distances are negative inside, as libigl returns them. The sign comes from
+
+- angle-weighted pseudonormals at the closest feature (face, edge or vertex) on a
+  closed, consistently wound mesh, where they are exact (Baerentzen & Aanaes 2005);
+- fast winding numbers (Barill et al. 2018, ``igl.FastWindingNumberBVH``, built once)
+  on a mesh with boundary, so that a mesh with a small hole still has a sensible
+  inside: a point is inside where the winding number exceeds one half.
+
+Both give the same sign on a closed mesh; the pseudonormal test costs a few
+vectorized numpy operations where the winding number costs a tree walk per point.
+"""
+
+from typing import NamedTuple
+
+import igl
+import numpy as np
+import trimesh
+
+_BARYCENTRIC_TOLERANCE = 1e-9
+
+
+class MeshQuery(NamedTuple):
+    """Answers of a mesh for ``m`` query points, all in the mesh's frame."""
+
+    value: np.ndarray  # (m,) signed distance, negative inside
+    gradient: np.ndarray  # (m, 3) unit gradient of the signed distance
+    closest: np.ndarray  # (m, 3) closest point on the mesh
+    face: np.ndarray  # (m,) index of the closest face
+    normal: np.ndarray  # (m, 3) outward unit normal of the closest face
+
+
+class MeshImplicit:
+    """Signed distance to a triangle mesh, queried many times against one tree.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh, in its own (part) frame; it is not modified.
+    """
+
+    def __init__(self, mesh):
+        self.vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+        self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        if len(self.faces) == 0:
+            raise ValueError("the mesh has no faces")
+        self.tree = igl.AABB()
+        self.tree.init(self.vertices, self.faces)
+        self.face_normals = _face_normals(self.vertices, self.faces)
+        self.scale = float(np.linalg.norm(np.ptp(self.vertices, axis=0))) or 1.0
+        probe = trimesh.Trimesh(self.vertices, self.faces, process=False)
+        self.closed = bool(probe.is_watertight and probe.is_winding_consistent)
+        if self.closed:
+            self.vertex_normals = igl.per_vertex_normals(
+                self.vertices, self.faces, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE
+            )
+            edge_normals, _, self.edge_of_corner = igl.per_edge_normals(
+                self.vertices, self.faces, igl.PER_EDGE_NORMALS_WEIGHTING_TYPE_UNIFORM
+            )
+            self.edge_normals = edge_normals
+        else:
+            self.winding = igl.FastWindingNumberBVH()
+            self.winding.init(self.vertices, self.faces)
+
+    def query(self, points):
+        """Signed distance and closest feature of points ``(m, 3)`` in the mesh frame."""
+        points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        squared, face, closest = self.tree.squared_distance(self.vertices, self.faces, points)
+        offset = points - closest
+        distance = np.sqrt(squared)
+        normal = self.face_normals[face]
+        if self.closed:
+            inside = np.einsum("ij,ij->i", offset, self._pseudonormal(closest, face)) < 0
+        else:
+            inside = self.winding.winding_number(points) > 0.5
+        sign = np.where(inside, -1.0, 1.0)
+        on_surface = distance <= 1e-12 * self.scale
+        safe = np.where(on_surface, 1.0, distance)
+        gradient = np.where(on_surface[:, None], normal, sign[:, None] * offset / safe[:, None])
+        return MeshQuery(sign * distance, gradient, closest, face, normal)
+
+    def implicit(self, points):
+        """``(value (m,), gradient (m, 3))`` of the signed distance, as surfaces give it."""
+        q = self.query(points)
+        return q.value, q.gradient
+
+    def _pseudonormal(self, closest, face):
+        """Angle-weighted pseudonormal of the face, edge or vertex that holds each point."""
+        corners = self.vertices[self.faces[face]]
+        bary = _barycentric(closest, corners)
+        near_zero = bary < _BARYCENTRIC_TOLERANCE
+        zeros = near_zero.sum(axis=1)
+        normal = self.face_normals[face].copy()
+        on_edge = zeros == 1
+        if on_edge.any():
+            corner = np.argmax(near_zero[on_edge], axis=1)
+            edge = self.edge_of_corner[face[on_edge] + corner * len(self.faces)]
+            normal[on_edge] = self.edge_normals[edge]
+        on_vertex = zeros >= 2
+        if on_vertex.any():
+            corner = np.argmax(bary[on_vertex], axis=1)
+            normal[on_vertex] = self.vertex_normals[self.faces[face[on_vertex], corner]]
+        return normal
+
+
+def _face_normals(vertices, faces):
+    corners = vertices[faces]
+    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return n / np.where(length > 0, length, 1.0)
+
+
+def _barycentric(points, corners):
+    """Barycentric coordinates ``(m, 3)`` of points ``(m, 3)`` in triangles ``(m, 3, 3)``."""
+    e0 = corners[:, 1] - corners[:, 0]
+    e1 = corners[:, 2] - corners[:, 0]
+    d = points - corners[:, 0]
+    d00 = np.einsum("ij,ij->i", e0, e0)
+    d01 = np.einsum("ij,ij->i", e0, e1)
+    d11 = np.einsum("ij,ij->i", e1, e1)
+    d20 = np.einsum("ij,ij->i", d, e0)
+    d21 = np.einsum("ij,ij->i", d, e1)
+    det = d00 * d11 - d01 * d01
+    det = np.where(det > 0, det, 1.0)
+    b1 = (d11 * d20 - d01 * d21) / det
+    b2 = (d00 * d21 - d01 * d20) / det
+    return np.stack([1.0 - b1 - b2, b1, b2], axis=1)

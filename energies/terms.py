@@ -1,0 +1,355 @@
+"""Constraint energies as vectorized residual blocks with exact Jacobians.
+
+A term holds ``count`` instances of one kind of constraint. Each instance reads the
+poses of its ``sides`` (for example ``("a", "b")``) and, on some terms, surface
+parameters ``(u, v)`` of its ``uv_sides``. ``evaluate`` is given, per side, the
+rotations ``(m, 3, 3)`` and translations ``(m, 3)`` of the ``world_from_part`` poses
+(arrays that broadcast to ``m`` instances are fine) and, per uv side, ``uv (m, 2)``;
+it returns an ``Evaluation``:
+
+- ``values (m, size)``: the constraint function ``c``;
+- ``pose_jacobians``: one ``(m, size, 6)`` block per side, by the increment
+  convention of ``energies.rotations``;
+- ``uv_jacobians``: one ``(m, size, 2)`` block per uv side.
+
+An equality term is satisfied at ``c = 0`` and its energy is ``sum |c|^2``. An
+inequality term (``inequality = True``) is satisfied at ``c >= 0``; as a soft energy it
+contributes ``sum min(0, c)^2``. Weights and the stacking into one sparse problem
+belong to the caller. Every length is in the meshes' units, every angle in radians.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from energies.rotations import direction_jacobian, point_jacobian, skew
+
+
+class Evaluation(NamedTuple):
+    """Constraint values and Jacobian blocks of ``m`` instances of a term."""
+
+    values: np.ndarray  # (m, size)
+    pose_jacobians: tuple  # per side: (m, size, 6)
+    uv_jacobians: tuple = ()  # per uv side: (m, size, 2)
+
+
+def _points(rotation, translation, points_part):
+    """World points and their offsets ``R p`` from the part origin, both ``(m, 3)``."""
+    offsets = np.einsum("...ij,...j->...i", rotation, points_part)
+    offsets = np.broadcast_to(offsets, np.broadcast_shapes(offsets.shape, np.shape(translation)))
+    return offsets + translation, offsets
+
+
+def _directions(rotation, directions_part, count):
+    out = np.einsum("...ij,...j->...i", rotation, directions_part)
+    return np.broadcast_to(out, (count, 3))
+
+
+def _rows(array, count):
+    return np.broadcast_to(np.asarray(array, dtype=float), (count, 3))
+
+
+def _unit_rows(array, count):
+    rows = _rows(array, count)
+    return rows / np.linalg.norm(rows, axis=1, keepdims=True)
+
+
+def _to_frame(rotation, translation, points_world):
+    """Points ``(m, 3)`` in the frame of a pose, and their world offsets from its origin."""
+    relative = points_world - translation
+    local = np.einsum("...ji,...j->...i", rotation, relative)
+    return np.ascontiguousarray(local.reshape(-1, 3)), relative
+
+
+def _implicit_jacobians(rotation, gradient_local, relative, offsets):
+    """Derivatives of an implicit value at ``x_a`` carried by part ``b``.
+
+    Parameters
+    ----------
+    rotation : (m, 3, 3) or (3, 3), ``b``'s rotation
+    gradient_local : (m, 3), gradient in ``b``'s frame
+    relative : (m, 3), ``x_a - t_b`` in world axes
+    offsets : (m, 3), ``R_a p`` in world axes
+
+    Returns
+    -------
+    gradient (m, 3) in world axes, and the ``(m, 1, 6)`` blocks of sides ``a`` and ``b``.
+    """
+    gradient = np.broadcast_to(
+        np.einsum("...ij,...j->...i", rotation, gradient_local), relative.shape
+    )
+    m = relative.shape[0]
+    jac_a = np.empty((m, 1, 6))
+    jac_a[:, 0, :3] = gradient
+    jac_a[:, 0, 3:] = np.cross(offsets, gradient)
+    jac_b = np.empty((m, 1, 6))
+    jac_b[:, 0, :3] = -gradient
+    jac_b[:, 0, 3:] = np.cross(gradient, relative)
+    return gradient, jac_a, jac_b
+
+
+class PointToFixed:
+    """A point of part ``a`` held at a world target: ``c = x_a - target`` (3 rows)."""
+
+    sides = ("a",)
+    uv_sides = ()
+    size = 3
+    inequality = False
+
+    def __init__(self, points, targets):
+        self.points = np.asarray(points, dtype=float).reshape(-1, 3)
+        self.count = len(self.points)
+        self.targets = _rows(targets, self.count)
+
+    def evaluate(self, poses, uv=()):
+        ((ra, ta),) = poses
+        xa, oa = _points(ra, ta, self.points)
+        return Evaluation(xa - self.targets, (point_jacobian(oa),))
+
+
+class PointToPoint:
+    """Two points coincide: ``c = x_a - x_b`` (3 rows)."""
+
+    sides = ("a", "b")
+    uv_sides = ()
+    size = 3
+    inequality = False
+
+    def __init__(self, points_a, points_b):
+        self.points_a = np.asarray(points_a, dtype=float).reshape(-1, 3)
+        self.count = len(self.points_a)
+        self.points_b = _rows(points_b, self.count)
+
+    def evaluate(self, poses, uv=()):
+        (ra, ta), (rb, tb) = poses
+        xa, oa = _points(ra, ta, self.points_a)
+        xb, ob = _points(rb, tb, self.points_b)
+        return Evaluation(xa - xb, (point_jacobian(oa), -point_jacobian(ob)))
+
+
+class Mate:
+    """Port to port: origins coincide and outward axes are opposed.
+
+    ``c = [o_a - o_b, n_a + n_b]`` (6 rows); with ``twists`` (radians) also
+    ``u_b - (cos θ u_a + sin θ n_a x u_a)`` (3 more rows), so that ``up_b`` is ``up_a``
+    turned by θ about ``a``'s outward axis. Axes and ups are in part coordinates; the
+    ups are made perpendicular to their axes.
+    """
+
+    sides = ("a", "b")
+    uv_sides = ()
+    inequality = False
+
+    def __init__(self, origins_a, axes_a, origins_b, axes_b, ups_a=None, ups_b=None, twists=None):
+        self.origins_a = np.asarray(origins_a, dtype=float).reshape(-1, 3)
+        self.count = m = len(self.origins_a)
+        self.axes_a = _unit_rows(axes_a, m)
+        self.origins_b = _rows(origins_b, m)
+        self.axes_b = _unit_rows(axes_b, m)
+        self.twisted = twists is not None
+        self.size = 9 if self.twisted else 6
+        if self.twisted:
+            ups_a = _perpendicular(_rows(ups_a, m), self.axes_a)
+            self.ups_b = _perpendicular(_rows(ups_b, m), self.axes_b)
+            theta = np.broadcast_to(np.asarray(twists, dtype=float), (m,))[:, None]
+            self.targets_a = np.cos(theta) * ups_a + np.sin(theta) * np.cross(self.axes_a, ups_a)
+
+    def evaluate(self, poses, uv=()):
+        (ra, ta), (rb, tb) = poses
+        m = self.count
+        xa, oa = _points(ra, ta, self.origins_a)
+        xb, ob = _points(rb, tb, self.origins_b)
+        na = _directions(ra, self.axes_a, m)
+        nb = _directions(rb, self.axes_b, m)
+        values = [xa - xb, na + nb]
+        jac_a = [point_jacobian(oa), direction_jacobian(na)]
+        jac_b = [-point_jacobian(ob), direction_jacobian(nb)]
+        if self.twisted:
+            wa = _directions(ra, self.targets_a, m)
+            ub = _directions(rb, self.ups_b, m)
+            values.append(ub - wa)
+            jac_a.append(-direction_jacobian(wa))
+            jac_b.append(direction_jacobian(ub))
+        return Evaluation(
+            np.concatenate(values, axis=1),
+            (np.concatenate(jac_a, axis=1), np.concatenate(jac_b, axis=1)),
+        )
+
+
+def _perpendicular(vectors, axes):
+    v = vectors - np.einsum("ij,ij->i", vectors, axes)[:, None] * axes
+    length = np.linalg.norm(v, axis=1, keepdims=True)
+    if np.any(length < 1e-9):
+        raise ValueError("an up vector is parallel to its port axis")
+    return v / length
+
+
+class AxisParallel:
+    """Two directions parallel (either sense): ``c = n_a x n_b`` (3 rows)."""
+
+    sides = ("a", "b")
+    uv_sides = ()
+    size = 3
+    inequality = False
+
+    def __init__(self, axes_a, axes_b):
+        self.axes_a = np.asarray(axes_a, dtype=float).reshape(-1, 3)
+        self.axes_a = self.axes_a / np.linalg.norm(self.axes_a, axis=1, keepdims=True)
+        self.count = len(self.axes_a)
+        self.axes_b = _unit_rows(axes_b, self.count)
+
+    def evaluate(self, poses, uv=()):
+        (ra, _), (rb, _) = poses
+        na = _directions(ra, self.axes_a, self.count)
+        nb = _directions(rb, self.axes_b, self.count)
+        jac_a = np.zeros((self.count, 3, 6))
+        jac_b = np.zeros((self.count, 3, 6))
+        sa, sb = skew(na), skew(nb)
+        jac_a[:, :, 3:] = sb @ sa
+        jac_b[:, :, 3:] = -sa @ sb
+        return Evaluation(np.cross(na, nb), (jac_a, jac_b))
+
+
+class Distance:
+    """Two points at a given distance: ``c = |x_a - x_b| - value`` (1 row).
+
+    The direction is undefined where the points coincide; there the Jacobian uses the
+    world x axis.
+    """
+
+    sides = ("a", "b")
+    uv_sides = ()
+    size = 1
+    inequality = False
+
+    def __init__(self, points_a, points_b, values):
+        self.points_a = np.asarray(points_a, dtype=float).reshape(-1, 3)
+        self.count = len(self.points_a)
+        self.points_b = _rows(points_b, self.count)
+        self.values = np.broadcast_to(np.asarray(values, dtype=float), (self.count,))
+
+    def evaluate(self, poses, uv=()):
+        (ra, ta), (rb, tb) = poses
+        xa, oa = _points(ra, ta, self.points_a)
+        xb, ob = _points(rb, tb, self.points_b)
+        d = xa - xb
+        length = np.linalg.norm(d, axis=1)
+        direction = np.where(
+            (length > 0)[:, None], d / np.where(length > 0, length, 1.0)[:, None], [1.0, 0.0, 0.0]
+        )
+        row = direction[:, None, :]
+        return Evaluation(
+            (length - self.values)[:, None],
+            (row @ point_jacobian(oa), -(row @ point_jacobian(ob))),
+        )
+
+
+class PointOnSurface:
+    """Points of part ``a`` on an implicit surface carried by part ``b``: ``c = I_b(x_a)``.
+
+    ``implicit`` maps points ``(m, 3)`` in ``b``'s frame to ``(value (m,), gradient
+    (m, 3))``: any surface of ``energies.surfaces`` or a ``MeshImplicit``. With many
+    points (samples of a part) this is the ``fit`` energy.
+    """
+
+    sides = ("a", "b")
+    uv_sides = ()
+    size = 1
+    inequality = False
+
+    def __init__(self, points, implicit, offset=0.0):
+        self.points = np.asarray(points, dtype=float).reshape(-1, 3)
+        self.count = len(self.points)
+        self.implicit = implicit
+        self.offset = float(offset)
+
+    def evaluate(self, poses, uv=()):
+        (ra, ta), (rb, tb) = poses
+        xa, oa = _points(ra, ta, self.points)
+        local, relative = _to_frame(rb, tb, xa)
+        value, gradient_local = self.implicit(local)
+        _, jac_a, jac_b = _implicit_jacobians(rb, gradient_local, relative, oa)
+        return Evaluation((value - self.offset)[:, None], (jac_a, jac_b))
+
+
+class NoPenetration(PointOnSurface):
+    """Points of part ``a`` stay outside part ``b``: ``c = I_b(x_a) - margin >= 0``."""
+
+    inequality = True
+
+    def __init__(self, points, implicit, margin=0.0):
+        super().__init__(points, implicit, offset=margin)
+
+
+class SurfaceContact:
+    """Two surfaces touch with opposed normals, the contact point sliding on both.
+
+    ``surface_a`` is parametric (``energies.surfaces``); its ``(u, v)`` are unknowns.
+    With a parametric ``surface_b`` its ``(u, v)`` are unknowns too and
+    ``c = [P_a - P_b, s (N_a + N_b)]`` (6 rows); with a mesh (``MeshImplicit``) as
+    ``surface_b`` the point of ``a`` slides on the mesh through its signed distance and
+    the mesh normal at the closest point: ``c = [I_b(P_a), s (N_a + N_b)]`` (4 rows).
+    ``s = sqrt(normal_weight)``, so the normal part of the energy is
+    ``normal_weight * 2 (1 + N_a . N_b)``.
+    """
+
+    sides = ("a", "b")
+    inequality = False
+
+    def __init__(self, surface_a, surface_b, normal_weight=1.0, count=1):
+        self.surface_a = surface_a
+        self.surface_b = surface_b
+        self.count = count
+        self.normal_scale = float(np.sqrt(normal_weight))
+        self.on_mesh = hasattr(surface_b, "query")
+        self.uv_sides = ("a",) if self.on_mesh else ("a", "b")
+        self.size = 4 if self.on_mesh else 6
+
+    def evaluate(self, poses, uv):
+        (ra, ta), (rb, tb) = poses
+        m, s = self.count, self.normal_scale
+        sample_a = self.surface_a.evaluate(uv[0])
+        pa, oa = _points(ra, ta, sample_a.point)
+        na = _directions(ra, sample_a.normal, m)
+        pa_uv = np.einsum("...ij,...jk->...ik", ra, sample_a.point_uv)
+        na_uv = np.einsum("...ij,...jk->...ik", ra, sample_a.normal_uv)
+        if self.on_mesh:
+            return self._on_mesh(rb, tb, pa, oa, na, pa_uv, na_uv)
+        sample_b = self.surface_b.evaluate(uv[1])
+        pb, ob = _points(rb, tb, sample_b.point)
+        nb = _directions(rb, sample_b.normal, m)
+        pb_uv = np.einsum("...ij,...jk->...ik", rb, sample_b.point_uv)
+        nb_uv = np.einsum("...ij,...jk->...ik", rb, sample_b.normal_uv)
+        values = np.concatenate([pa - pb, s * (na + nb)], axis=1)
+        jac_a = np.concatenate([point_jacobian(oa), s * direction_jacobian(na)], axis=1)
+        jac_b = np.concatenate([-point_jacobian(ob), s * direction_jacobian(nb)], axis=1)
+        uv_a = np.concatenate([pa_uv, s * na_uv], axis=1)
+        uv_b = np.concatenate([-pb_uv, s * nb_uv], axis=1)
+        return Evaluation(values, (jac_a, jac_b), (uv_a, uv_b))
+
+    def _on_mesh(self, rb, tb, pa, oa, na, pa_uv, na_uv):
+        m, s = self.count, self.normal_scale
+        local, relative = _to_frame(rb, tb, pa)
+        query = self.surface_b.query(local)
+        gradient, jac_a_distance, jac_b_distance = _implicit_jacobians(
+            rb, query.gradient, relative, oa
+        )
+        nb = _directions(rb, query.normal, m)
+        values = np.concatenate([query.value[:, None], s * (na + nb)], axis=1)
+        jac_a = np.concatenate([jac_a_distance, s * direction_jacobian(na)], axis=1)
+        jac_b = np.concatenate([jac_b_distance, s * direction_jacobian(nb)], axis=1)
+        uv_a = np.concatenate([gradient[:, None, :] @ pa_uv, s * na_uv], axis=1)
+        return Evaluation(values, (jac_a, jac_b), (uv_a,))
+
+
+ENERGIES = {
+    "point_to_fixed": PointToFixed,
+    "point_to_point": PointToPoint,
+    "mate": Mate,
+    "point_on_surface": PointOnSurface,
+    "surface_contact": SurfaceContact,
+    "fit": PointOnSurface,
+    "no_penetration": NoPenetration,
+    "axis_parallel": AxisParallel,
+    "distance": Distance,
+}
