@@ -71,7 +71,12 @@ class MeshImplicit:
         distance = np.sqrt(squared)
         normal = self.face_normals[face]
         if self.closed:
-            inside = np.einsum("ij,ij->i", offset, self._pseudonormal(closest, face)) < 0
+            along_normal = np.einsum("ij,ij->i", offset, normal)
+            inside = along_normal < 0
+            off_face = np.abs(along_normal) < (1.0 - 1e-6) * distance
+            if off_face.any():
+                pseudonormal = self._pseudonormal(closest[off_face], face[off_face])
+                inside[off_face] = np.einsum("ij,ij->i", offset[off_face], pseudonormal) < 0
         else:
             inside = self.winding.winding_number(points) > 0.5
         sign = np.where(inside, -1.0, 1.0)
@@ -86,7 +91,11 @@ class MeshImplicit:
         return q.value, q.gradient
 
     def _pseudonormal(self, closest, face):
-        """Angle-weighted pseudonormal of the face, edge or vertex that holds each point."""
+        """Angle-weighted pseudonormal of the face, edge or vertex that holds each point.
+
+        Called only for points whose offset from the closest point is not along the
+        closest face's normal: those in an edge's or a vertex's region.
+        """
         corners = self.vertices[self.faces[face]]
         bary = _barycentric(closest, corners)
         near_zero = bary < _BARYCENTRIC_TOLERANCE
