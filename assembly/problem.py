@@ -109,7 +109,12 @@ class Problem:
         if np.any(weight < 0) or not np.all(np.isfinite(weight)):
             raise ValueError("weights must be finite and non-negative")
         binding = Binding(
-            term, sides, uv_blocks, np.sqrt(weight)[:, None], bool(hard), label or type(term).__name__
+            term,
+            sides,
+            uv_blocks,
+            np.sqrt(weight)[:, None],
+            bool(hard),
+            label or type(term).__name__,
         )
         self.bindings.append(binding)
         return binding

@@ -62,8 +62,12 @@ def mate_problem(mates):
     box = trimesh.creation.box(extents=(0.2, 0.2, 1.0))
     rng = np.random.default_rng(1)
     parts = [
-        Part(f"p{i}", box, fixed=i == 0,
-             world_from_part=matrix_from_pose(exp(rng.normal(size=3) * 0.1), [0.0, 0.0, float(i)]))
+        Part(
+            f"p{i}",
+            box,
+            fixed=i == 0,
+            world_from_part=matrix_from_pose(exp(rng.normal(size=3) * 0.1), [0.0, 0.0, float(i)]),
+        )
         for i in range(mates + 1)
     ]
     problem = Problem(parts)

@@ -29,16 +29,23 @@ def problem():
     problem = Problem(parts)
     base, elbow = parts[0].ports["out"], parts[1].ports["in"]
     problem.add(Mate(base.origin, base.axis, elbow.origin, elbow.axis), ("base", "elbow"))
-    problem.add(PointToFixed([[0.1, 0.2, 0.3], [0.0, 0.0, 0.5]], [1.0, 2.0, 3.0]), ("ball",),
-                weight=[2.0, 0.5])
-    problem.add(SurfaceContact(parts[2].surfaces["ball"], parts[1].surfaces["top"]),
-                ("ball", "elbow"), uv=[[[0.3, 0.2]], [[0.1, -0.2]]])
+    problem.add(
+        PointToFixed([[0.1, 0.2, 0.3], [0.0, 0.0, 0.5]], [1.0, 2.0, 3.0]),
+        ("ball",),
+        weight=[2.0, 0.5],
+    )
+    problem.add(
+        SurfaceContact(parts[2].surfaces["ball"], parts[1].surfaces["top"]),
+        ("ball", "elbow"),
+        uv=[[[0.3, 0.2]], [[0.1, -0.2]]],
+    )
     samples = parts[2].mesh.sample(20, seed=1)
     problem.add(PointOnSurface(samples, parts[1].implicit.implicit), ("ball", "elbow"), weight=0.3)
     problem.add(NoPenetration(samples, parts[0].implicit.implicit), ("ball", "base"))
     problem.add(PointToFixed([[0.0, 0.0, 0.0]], [0.0, 0.0, 0.0]), ("elbow",), hard=True)
-    problem.add(Mate(elbow.origin, elbow.axis, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
-                ("elbow", None), hard=True)
+    problem.add(
+        Mate(elbow.origin, elbow.axis, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]), ("elbow", None), hard=True
+    )
     return problem
 
 
@@ -47,14 +54,19 @@ def dense_numeric_jacobian(function, problem, state, eps=1e-6):
     for j in range(problem.size):
         step = np.zeros(problem.size)
         step[j] = eps
-        plus, minus = function(problem.retract(state, step)), function(problem.retract(state, -step))
+        plus, minus = (
+            function(problem.retract(state, step)),
+            function(problem.retract(state, -step)),
+        )
         columns.append((plus - minus) / (2 * eps))
     return np.stack(columns, axis=1)
 
 
 def test_unknowns_are_free_poses_and_surface_parameters(problem):
     assert problem.size == 2 * 6 + 2 * 2
-    assert problem.column_names()[:6] == [f"elbow.{c}" for c in ("tx", "ty", "tz", "rx", "ry", "rz")]
+    assert problem.column_names()[:6] == [
+        f"elbow.{c}" for c in ("tx", "ty", "tz", "rx", "ry", "rz")
+    ]
     state = problem.initial_state()
     moved = problem.retract(state, np.ones(problem.size))
     np.testing.assert_array_equal(moved.rotations[0], state.rotations[0])
