@@ -13,7 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from energies.rotations import POSE_SIZE, matrix_from_pose, pose_from_matrix, retract
+from energies.rotations import (
+    POSE_SIZE,
+    left_jacobian,
+    matrix_from_pose,
+    pose_from_matrix,
+    retract,
+)
 
 UV_SIZE = 2
 
@@ -40,6 +46,12 @@ class Constraints:
     equality_jacobian: sp.csr_matrix  # (n_eq, n)
     inequality: np.ndarray  # (n_ineq,)
     inequality_jacobian: sp.csr_matrix  # (n_ineq, n)
+
+    @classmethod
+    def none(cls, size):
+        """No constraints on ``size`` unknowns."""
+        empty = sp.csr_matrix((0, size))
+        return cls(np.zeros(0), empty, np.zeros(0), empty)
 
 
 @dataclass
@@ -152,6 +164,34 @@ class Problem:
         uv = state.uv + delta[self.pose_size :].reshape(-1, UV_SIZE)
         return State(rotations, translations, uv)
 
+    def retraction_jacobian(self, delta):
+        """``(n, n)`` CSR: world increments at ``retract(s, delta)`` per unit change of ``delta``.
+
+        ``retract(s, delta)`` is a chart around ``s``; methods that run in the chart
+        (nlopt) turn gradients into it by multiplying with the transpose of this matrix.
+        Translations and uv map one to one, rotations by the left Jacobian of Exp.
+        """
+        delta = np.asarray(delta, dtype=float)
+        poses = delta[: self.pose_size].reshape(-1, POSE_SIZE)
+        blocks = np.zeros((len(poses), POSE_SIZE, POSE_SIZE))
+        blocks[:, :3, :3] = np.eye(3)
+        blocks[:, 3:, 3:] = left_jacobian(poses[:, 3:])
+        first = POSE_SIZE * np.arange(len(poses))[:, None, None]
+        rows = np.broadcast_to(first + np.arange(POSE_SIZE)[:, None], blocks.shape).ravel()
+        cols = np.broadcast_to(first + np.arange(POSE_SIZE)[None, :], blocks.shape).ravel()
+        uv = np.arange(self.pose_size, self.size)
+        return sp.csr_matrix(
+            (
+                np.concatenate([blocks.ravel(), np.ones(uv.size)]),
+                (np.concatenate([rows, uv]), np.concatenate([cols, uv])),
+            ),
+            shape=(self.size, self.size),
+        )
+
+    @property
+    def has_hard(self):
+        return any(b.hard for b in self.bindings)
+
     def poses(self, state):
         """``{part name: world_from_part (4, 4)}`` of every part, fixed ones too."""
         return {
@@ -238,6 +278,33 @@ class Problem:
             ]
             parts[inequality] = self._stack(unweighted, state, clamp=False)
         return Constraints(*parts[False], *parts[True])
+
+    def rows(self, state):
+        """Every term's rows, soft and hard, unweighted, for rank analysis.
+
+        Inequality rows count only where violated. Returns ``(values (N,), jacobian
+        (N, n) CSR, owner (N,))`` with ``owner`` the index of each row's instance in
+        ``instances()``.
+        """
+        unit = [
+            Binding(b.term, b.sides, b.uv_blocks, np.ones_like(b.sqrt_weight), b.hard, b.label)
+            for b in self.bindings
+        ]
+        values, jacobian = self._stack(unit, state, clamp=True)
+        owner = np.concatenate(
+            [np.repeat(np.arange(b.term.count), b.term.size) for b in self.bindings]
+            or [np.zeros(0, np.int64)]
+        )
+        offsets = np.cumsum([0] + [b.term.count for b in self.bindings])[:-1]
+        binding_of_row = np.concatenate(
+            [np.full(b.term.count * b.term.size, k) for k, b in enumerate(self.bindings)]
+            or [np.zeros(0, np.int64)]
+        )
+        return values, jacobian, offsets[binding_of_row] + owner if owner.size else owner
+
+    def instances(self):
+        """``(binding index, instance index)`` of every constraint instance, in row order."""
+        return [(k, i) for k, b in enumerate(self.bindings) for i in range(b.term.count)]
 
     def instance_residuals(self, state):
         """Per binding, the norm ``|c|`` of each instance (violation for inequalities)."""

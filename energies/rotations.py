@@ -49,16 +49,32 @@ def skew(v):
 
 def exp(rotation_vectors):
     """Rotation matrices ``(..., 3, 3)`` of rotation vectors ``(..., 3)`` in radians."""
-    w = np.asarray(rotation_vectors, dtype=float)
+    w = np.array(rotation_vectors, dtype=float)  # a copy: Rotation refuses read-only buffers
     flat = Rotation.from_rotvec(w.reshape(-1, 3)).as_matrix()
     return flat.reshape(w.shape[:-1] + (3, 3))
 
 
 def log(rotations):
     """Rotation vectors ``(..., 3)`` in radians of rotation matrices ``(..., 3, 3)``."""
-    r = np.asarray(rotations, dtype=float)
+    r = np.array(rotations, dtype=float)
     flat = Rotation.from_matrix(r.reshape(-1, 3, 3)).as_rotvec()
     return flat.reshape(r.shape[:-2] + (3,))
+
+
+def left_jacobian(rotation_vectors):
+    """Left Jacobians ``(..., 3, 3)`` of Exp: ``Exp(w + e) = Exp(J(w) e) Exp(w)`` to first order.
+
+    ``J(w) = I + (1 - cos a)/a^2 [w]x + (a - sin a)/a^3 [w]x^2`` with ``a = |w|``; a
+    series near zero.
+    """
+    w = np.asarray(rotation_vectors, dtype=float)
+    a = np.linalg.norm(w, axis=-1)[..., None, None]
+    small = a < 1e-4
+    safe = np.where(small, 1.0, a)
+    c1 = np.where(small, 0.5 - a**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    c2 = np.where(small, 1.0 / 6.0 - a**2 / 120.0, (safe - np.sin(safe)) / safe**3)
+    k = skew(w)
+    return np.eye(3) + c1 * k + c2 * (k @ k)
 
 
 def retract(rotations, translations, delta):

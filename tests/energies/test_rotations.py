@@ -5,6 +5,7 @@ from hypothesis import strategies as st
 from energies.rotations import (
     direction_jacobian,
     exp,
+    left_jacobian,
     log,
     matrix_from_pose,
     point_jacobian,
@@ -84,3 +85,18 @@ def test_matrix_round_trip_and_refusals():
         except ValueError:
             continue
         raise AssertionError(f"accepted {bad}")
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=seeds, magnitude=st.sampled_from([1e-6, 1e-3, 0.5, 3.0]))
+def test_left_jacobian_maps_chart_steps_to_world_increments(seed, magnitude):
+    rng = np.random.default_rng(seed)
+    w = rng.normal(size=3)
+    w *= magnitude / np.linalg.norm(w)
+    jac = left_jacobian(w)
+    eps = 1e-6
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = eps
+        increment = log(exp(w + e) @ exp(w).T) - log(exp(w - e) @ exp(w).T)
+        np.testing.assert_allclose(increment / (2 * eps), jac[:, j], atol=1e-8)

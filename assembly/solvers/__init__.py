@@ -1,0 +1,56 @@
+"""One entry point for every minimizer: ``solve(problem, method=..., **options)``.
+
+``SOLVERS`` maps method names to solvers; ``nlopt:<ALGORITHM>`` names any nlopt
+algorithm. Shared options: ``tolerance`` (energy, 1e-10), ``max_iterations`` (200),
+``gradient_tolerance``, ``step_tolerance``, ``constraint_tolerance`` (1e-10),
+``max_escapes`` (stationary starts to leave, 4) and ``callback`` (called with every
+``Iteration``; a true return stops the run). Each method documents its own.
+"""
+
+import difflib
+
+from assembly.solvers.base import run
+from assembly.solvers.descent import ConjugateGradient, SteepestDescent
+from assembly.solvers.newton import LevenbergMarquardt
+from assembly.solvers.nlopt_adapter import NloptSolver, algorithm_names
+from assembly.solvers.result import Iteration, SolveResult, Termination
+from assembly.solvers.sqp import SQP
+
+SOLVERS = {
+    solver.name: solver
+    for solver in (SteepestDescent(), ConjugateGradient(), LevenbergMarquardt(), SQP())
+}
+
+__all__ = ["SOLVERS", "Iteration", "SolveResult", "Termination", "method_names", "solve"]
+
+
+def method_names():
+    return [*SOLVERS, "nlopt:<ALGORITHM>"]
+
+
+def get_solver(method):
+    """The solver of a method name; ValueError with the closest name for a typo."""
+    if method in SOLVERS:
+        return SOLVERS[method]
+    if method.startswith("nlopt:"):
+        algorithm = method.split(":", 1)[1]
+        names = algorithm_names()
+        if algorithm not in names:
+            close = difflib.get_close_matches(algorithm, names, n=1)
+            hint = f"; did you mean nlopt:{close[0]}?" if close else ""
+            raise ValueError(f"unknown nlopt algorithm {algorithm!r}{hint}")
+        return NloptSolver(algorithm)
+    close = difflib.get_close_matches(method, [*SOLVERS, "nlopt:LD_SLSQP"], n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise ValueError(f"unknown method {method!r}{hint} (known: {', '.join(method_names())})")
+
+
+def solve(problem, method="newton", state=None, **options):
+    """Minimize a problem's energy (subject to its hard constraints) from ``state``.
+
+    Returns a ``SolveResult`` whose fields are the same for every method.
+    """
+    solver = get_solver(method)
+    if isinstance(solver, NloptSolver):
+        return solver.solve(problem, state, **options)
+    return run(solver, problem, state, **options)

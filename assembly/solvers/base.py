@@ -1,0 +1,270 @@
+"""The solver protocol, the shared stopping test and the shared line search.
+
+A solver has ``init_state(problem, state, options) -> Iterate`` and
+``update(problem, iterate, options) -> Iterate``; ``run`` drives any of them with one
+stopping test, one history and one callback. Problems are least-squares problems with
+a retraction: ``initial_state()``, ``size``, ``evaluate(state) -> (r, J)``,
+``retract(state, delta)``, ``variable_scale()``, ``instance_residuals(state)``, and for
+hard constraints ``has_hard`` and ``constraints(state)``.
+"""
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from assembly.solvers.result import Iteration, SolveResult, Termination
+
+DEFAULTS = {
+    "tolerance": 1e-10,
+    "max_iterations": 200,
+    "gradient_tolerance": 1e-12,
+    "step_tolerance": 1e-14,
+    "constraint_tolerance": 1e-10,
+    "max_escapes": 4,
+    "callback": None,
+}
+
+
+class Stop(Exception):  # noqa: N818
+    """Raised by an update that can make no more progress."""
+
+    def __init__(self, termination, message):
+        super().__init__(message)
+        self.termination = termination
+        self.message = message
+
+
+@dataclass
+class Iterate:
+    """The solver's view of one state; methods keep what else they need in ``memory``.
+
+    ``gradient`` is that of the soft energy, or for methods with multipliers that of
+    the Lagrangian at the latest multipliers; ``memory["constraints"]`` holds the hard
+    constraints at ``state`` where the problem has any.
+    """
+
+    state: object
+    residual: np.ndarray
+    jacobian: object
+    energy: float
+    gradient: np.ndarray
+    violation: float = 0.0
+    step: float = 0.0
+    memory: dict = field(default_factory=dict)
+
+
+class Counted:
+    """A problem whose evaluations are counted."""
+
+    def __init__(self, problem):
+        self.problem = problem
+        self.evaluations = 0
+
+    def __getattr__(self, name):
+        return getattr(self.problem, name)
+
+    def evaluate(self, state):
+        self.evaluations += 1
+        return self.problem.evaluate(state)
+
+    def iterate(self, state, **memory):
+        """An ``Iterate`` at ``state``: residual, Jacobian, energy and gradient."""
+        residual, jacobian = self.evaluate(state)
+        violation = 0.0
+        if getattr(self.problem, "has_hard", False):
+            memory["constraints"] = self.problem.constraints(state)
+            violation = constraint_violation(memory["constraints"])
+        return Iterate(
+            state,
+            residual,
+            jacobian,
+            float(residual @ residual),
+            2.0 * (jacobian.T @ residual),
+            violation,
+            memory=memory,
+        )
+
+
+def constraint_violation(constraints):
+    """Largest violation ``max(|c_eq|, max(0, -c_ineq))`` of hard constraints."""
+    parts = [np.abs(constraints.equality), np.maximum(0.0, -constraints.inequality)]
+    return float(max((p.max() for p in parts if p.size), default=0.0))
+
+
+def options_with_defaults(options, extra):
+    """The shared options merged with a method's own; unknown names are refused."""
+    merged = {**DEFAULTS, **extra}
+    unknown = sorted(set(options) - set(merged))
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {', '.join(unknown)}; known: {', '.join(sorted(merged))}"
+        )
+    merged.update(options)
+    return merged
+
+
+def scaled_gradient_norm(problem, gradient):
+    return float(np.linalg.norm(problem.variable_scale() * gradient))
+
+
+def stopping_test(problem, iterate, iterations, options):
+    """The reason to stop at this iterate, or ``None`` to go on."""
+    satisfied = iterate.violation <= options["constraint_tolerance"]
+    if iterate.energy <= options["tolerance"] and satisfied:
+        return Termination.CONVERGED, "energy below the tolerance"
+    if iterations >= options["max_iterations"]:
+        return Termination.MAX_ITERATIONS, f"stopped after {iterations} iterations"
+    gradient = scaled_gradient_norm(problem, iterate.gradient)
+    if gradient <= options["gradient_tolerance"] * max(1.0, iterate.energy) and satisfied:
+        return Termination.STATIONARY, "gradient vanishes with energy left"
+    return None
+
+
+def escape(problem, iterate, rng):
+    """A lower state near a stationary one that is not a minimum, or ``None``.
+
+    A mate started exactly half a turn off, or a parallel constraint started exactly
+    perpendicular, has zero gradient at a maximum or saddle; first-order methods and
+    Gauss-Newton cannot leave it. Probe a few random steps of 0.01 (scaled) and take
+    the best that lowers the energy.
+    """
+    scale = problem.variable_scale()
+    best = None
+    for _ in range(4 * max(1, min(problem.size, 16))):
+        direction = rng.normal(size=problem.size)
+        direction *= 1e-2 / np.linalg.norm(direction)
+        candidate = problem.retract(iterate.state, scale * direction)
+        residual, _ = problem.evaluate(candidate)
+        energy = float(residual @ residual)
+        if energy < iterate.energy * (1 - 1e-9) and (best is None or energy < best[0]):
+            best = (energy, candidate)
+    return None if best is None else best[1]
+
+
+def run(solver, problem, state=None, **options):
+    """Minimize with ``solver`` from ``state`` (the problem's start by default)."""
+    options = options_with_defaults(options, solver.options)
+    if getattr(problem, "has_hard", False) and not solver.takes_hard:
+        raise ValueError(
+            f"method {solver.name!r} cannot take hard constraints; use 'sqp' or an nlopt "
+            "algorithm that takes them (nlopt:LD_SLSQP, nlopt:LD_AUGLAG, nlopt:LN_COBYLA)"
+        )
+    counted = Counted(problem)
+    start = time.perf_counter()
+    iterate = solver.init_state(
+        counted, problem.initial_state() if state is None else state, options
+    )
+    initial_energy = iterate.energy
+    history = [record(counted, iterate)]
+    rng = np.random.default_rng(0)
+    escapes, iterations = 0, 0
+    callback = options["callback"]
+    while True:
+        reason = stopping_test(counted, iterate, iterations, options)
+        if reason and reason[0] is Termination.STATIONARY and escapes < options["max_escapes"]:
+            moved = escape(counted, iterate, rng)
+            if moved is not None:
+                escapes += 1
+                iterate = solver.init_state(counted, moved, options)
+                reason = None
+        if reason:
+            termination, message = reason
+            break
+        try:
+            iterate = solver.update(counted, iterate, options)
+        except Stop as stop:
+            termination, message = _stalled(counted, iterate, stop, options)
+            break
+        iterations += 1
+        history.append(record(counted, iterate))
+        if callback is not None and callback(history[-1]):
+            termination, message = Termination.STOPPED, "the callback asked to stop"
+            break
+    if escapes:
+        message += f" (left {escapes} stationary start{'s' if escapes > 1 else ''})"
+    return finish(
+        solver.name,
+        counted,
+        iterate,
+        initial_energy,
+        termination,
+        message,
+        iterations,
+        start,
+        history,
+    )
+
+
+def _stalled(problem, iterate, stop, options):
+    """A stall at an energy below tolerance is convergence; with energy left, a conflict."""
+    satisfied = iterate.violation <= options["constraint_tolerance"]
+    if iterate.energy <= options["tolerance"] and satisfied:
+        return Termination.CONVERGED, "energy below the tolerance"
+    gradient = scaled_gradient_norm(problem, iterate.gradient)
+    if (
+        stop.termination is Termination.SMALL_STEP
+        and satisfied
+        and gradient <= 1e-6 * max(1.0, iterate.energy)
+    ):
+        return Termination.STATIONARY, f"{stop.message}; gradient {gradient:.1e} with energy left"
+    return stop.termination, stop.message
+
+
+def record(problem, iterate):
+    return Iteration(
+        iterate.energy,
+        scaled_gradient_norm(problem, iterate.gradient),
+        iterate.step,
+        iterate.violation,
+        iterate.state,
+    )
+
+
+def finish(
+    method, problem, iterate, initial_energy, termination, message, iterations, start, history
+):
+    """The ``SolveResult`` of a run that ended at ``iterate``."""
+    poses = problem.poses(iterate.state) if hasattr(problem.problem, "poses") else None
+    return SolveResult(
+        method=method,
+        termination=termination,
+        message=message,
+        state=iterate.state,
+        poses=poses,
+        initial_energy=initial_energy,
+        energy=iterate.energy,
+        violation=iterate.violation,
+        residuals=problem.instance_residuals(iterate.state),
+        iterations=iterations,
+        evaluations=problem.evaluations,
+        seconds=time.perf_counter() - start,
+        history=history,
+    )
+
+
+def armijo(problem, iterate, direction, initial_step, shrink=0.5, c1=1e-4, max_trials=50):
+    """Backtracking line search: the first ``a = initial_step shrink^k`` with sufficient decrease.
+
+    ``direction (n,)`` is a descent direction in increment coordinates. Returns the new
+    ``Iterate`` (its ``step`` the scaled length of the accepted step) and the step ``a``.
+    """
+    slope = float(iterate.gradient @ direction)
+    if not slope < 0:
+        raise Stop(Termination.SMALL_STEP, "no descent direction")
+    scale = problem.variable_scale()
+    step = initial_step
+    for _ in range(max_trials):
+        candidate = problem.iterate(problem.retract(iterate.state, step * direction))
+        if candidate.energy <= iterate.energy + c1 * step * slope:
+            return replace(candidate, step=float(np.linalg.norm(step * direction / scale))), step
+        step *= shrink
+    raise Stop(Termination.SMALL_STEP, "the line search found no decrease")
+
+
+def model_step(iterate, direction):
+    """Step along ``direction`` that minimizes the Gauss-Newton model ``|r + a J d|^2``."""
+    jd = iterate.jacobian @ direction
+    curvature = float(jd @ jd)
+    slope = float(iterate.gradient @ direction)
+    return -slope / (2.0 * curvature) if curvature > 0 else 1.0

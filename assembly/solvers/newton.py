@@ -1,0 +1,112 @@
+"""Gauss-Newton / Levenberg-Marquardt on the sparse normal equations.
+
+Each iteration solves ``(J^T J + lambda D) delta = -J^T r`` with Marquardt's scaling
+``D = diag(J^T J)`` (floored, so that unconstrained freedoms stay solvable) and accepts
+the step when the energy falls. The damping follows the residual,
+``lambda = mu |r| / |r_0|`` (Fan & Yuan's choice), with ``mu`` adapted by the gain ratio
+``rho`` of actual to predicted reduction: times 4 when ``rho < 1/4``, a quarter when
+``rho > 3/4``, never below ``min_damping``. Damping that vanishes with the residual
+keeps quadratic convergence where the Jacobian is singular at the solution (free spins,
+singular loops) and on chains whose stiffness spans many orders of magnitude, while
+exact symmetries get no roundoff-sized steps amplified by a tiny damping.
+
+The linear solve is a sparse direct factorization (SuperLU) up to ``direct_limit``
+unknowns and preconditioned conjugate gradients (block-Jacobi on 6x6 pose blocks)
+above it; ``linear_solver`` forces one.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from assembly.solvers.base import Stop
+from assembly.solvers.result import Termination
+
+
+class LevenbergMarquardt:
+    name = "newton"
+    takes_hard = False
+    options = {
+        "damping": 1e-4,
+        "min_damping": 1e-8,
+        "linear_solver": "auto",
+        "direct_limit": 200_000,
+        "max_rejections": 30,
+    }
+
+    def init_state(self, problem, state, options):
+        if options["linear_solver"] not in ("auto", "direct", "cg"):
+            raise ValueError("newton: linear_solver is 'auto', 'direct' or 'cg'")
+        iterate = problem.iterate(state)
+        iterate.memory.update(damping=options["damping"], start_norm=np.sqrt(iterate.energy))
+        return iterate
+
+    def update(self, problem, iterate, options):
+        jac = iterate.jacobian
+        normal = (jac.T @ jac).tocsr()
+        rhs = -(jac.T @ iterate.residual)
+        diagonal = normal.diagonal()
+        floor = 1e-10 * max(float(diagonal.max(initial=0.0)), 1e-300)
+        scaling = np.maximum(diagonal, floor)
+        mu = iterate.memory["damping"]
+        relative = np.sqrt(iterate.energy) / max(iterate.memory["start_norm"], 1e-300)
+        for _ in range(options["max_rejections"]):
+            lam = mu * relative
+            delta = solve_spd(normal + sp.diags(lam * scaling), rhs, options)
+            predicted = float(2.0 * rhs @ delta - delta @ (normal @ delta))
+            candidate = problem.iterate(problem.retract(iterate.state, delta))
+            actual = iterate.energy - candidate.energy
+            rho = actual / predicted if predicted > 0 else -1.0
+            if rho > 0.25 and np.isfinite(candidate.energy):
+                if rho > 0.75:
+                    mu = max(mu / 4.0, options["min_damping"])
+                candidate.memory.update(damping=mu, start_norm=iterate.memory["start_norm"])
+                candidate.step = float(np.linalg.norm(delta / problem.variable_scale()))
+                return candidate
+            if actual > 0 and np.isfinite(candidate.energy):
+                mu *= 4.0
+                candidate.memory.update(damping=mu, start_norm=iterate.memory["start_norm"])
+                candidate.step = float(np.linalg.norm(delta / problem.variable_scale()))
+                return candidate
+            if predicted <= 1e-30 * max(iterate.energy, 1e-300):
+                break
+            mu *= 4.0
+        raise Stop(Termination.SMALL_STEP, "no damped Gauss-Newton step lowers the energy")
+
+
+def solve_spd(matrix, rhs, options):
+    """Solve a sparse symmetric positive definite system by the configured method."""
+    method = options["linear_solver"]
+    if method == "auto":
+        method = "direct" if matrix.shape[0] <= options["direct_limit"] else "cg"
+    if method == "direct":
+        factor = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A")
+        return factor.solve(rhs)
+    preconditioner = _block_jacobi(matrix)
+    solution, info = spla.cg(
+        matrix, rhs, rtol=1e-12, maxiter=10 * matrix.shape[0], M=preconditioner
+    )
+    if info < 0:
+        raise Stop(Termination.FAILED, "conjugate gradients broke down")
+    return solution
+
+
+def _block_jacobi(matrix, block=6):
+    """Inverse of the 6x6 diagonal blocks (2x2 and 1x1 at the tail) as a linear operator."""
+    n = matrix.shape[0]
+    full = n // block * block
+    dense = matrix.tocsr()
+    starts = np.arange(0, full, block)
+    rows = starts[:, None, None] + np.arange(block)[:, None]
+    cols = starts[:, None, None] + np.arange(block)[None, :]
+    blocks = np.asarray(dense[rows.ravel(), cols.ravel()]).reshape(-1, block, block)
+    inverse = np.linalg.inv(blocks + 1e-300 * np.eye(block))
+    tail = dense.diagonal()[full:]
+    tail = np.where(tail != 0, 1.0 / np.where(tail != 0, tail, 1.0), 1.0)
+
+    def apply(x):
+        x = np.asarray(x).ravel()
+        head = np.einsum("bij,bj->bi", inverse, x[:full].reshape(-1, block)).ravel()
+        return np.concatenate([head, tail * x[full:]])
+
+    return spla.LinearOperator(matrix.shape, matvec=apply)

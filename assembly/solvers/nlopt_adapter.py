@@ -1,0 +1,272 @@
+"""Any nlopt algorithm by name, with exact gradients, behind the common result.
+
+nlopt runs in the chart ``x -> retract(start, x)`` around the starting state; gradients
+reach the chart through ``problem.retraction_jacobian(x)``. Hard equalities and
+inequalities become nlopt's vector constraints (``c_eq = 0``, projected onto the row
+space of its Jacobian at the start; ``-c_in <= 0``) where the algorithm takes them.
+Return codes and nlopt's exceptions map to ``Termination`` here and nowhere else.
+"""
+
+import time
+
+import nlopt
+import numpy as np
+
+from assembly.solvers.base import (
+    Counted,
+    Iterate,
+    finish,
+    options_with_defaults,
+    record,
+    scaled_gradient_norm,
+)
+from assembly.solvers.result import Termination
+
+TAKES_EQUALITY = {
+    "LD_SLSQP",
+    "LN_COBYLA",
+    "LD_AUGLAG",
+    "LD_AUGLAG_EQ",
+    "LN_AUGLAG",
+    "LN_AUGLAG_EQ",
+    "AUGLAG",
+    "AUGLAG_EQ",
+    "GN_ISRES",
+}
+TAKES_INEQUALITY = TAKES_EQUALITY | {
+    "LD_MMA",
+    "LD_CCSAQ",
+    "GN_ORIG_DIRECT",
+    "GN_ORIG_DIRECT_L",
+    "GN_AGS",
+}
+NEEDS_LOCAL = {
+    "AUGLAG",
+    "AUGLAG_EQ",
+    "LD_AUGLAG",
+    "LD_AUGLAG_EQ",
+    "LN_AUGLAG",
+    "LN_AUGLAG_EQ",
+    "G_MLSL",
+    "G_MLSL_LDS",
+    "GN_MLSL",
+    "GN_MLSL_LDS",
+    "GD_MLSL",
+    "GD_MLSL_LDS",
+}
+
+
+def algorithm_names():
+    return sorted(
+        n
+        for n in dir(nlopt)
+        if n.isupper() and n.split("_")[0] in ("LD", "LN", "GN", "GD", "G", "AUGLAG")
+    )
+
+
+class NloptSolver:
+    """``nlopt:<ALGORITHM>``, e.g. ``nlopt:LD_LBFGS`` or ``nlopt:LD_SLSQP``."""
+
+    takes_hard = True
+    options = {"max_evaluations": None, "bounds": None}
+
+    def __init__(self, algorithm):
+        if algorithm not in algorithm_names():
+            raise ValueError(f"unknown nlopt algorithm {algorithm!r}")
+        self.algorithm = algorithm
+        self.name = f"nlopt:{algorithm}"
+        self.derivative_free = algorithm.split("_")[0] in ("LN", "GN")
+        self.global_ = algorithm.split("_")[0] in ("GN", "GD", "G")
+
+    def _check_hard(self, problem):
+        if not getattr(problem, "has_hard", False):
+            return
+        constraints = problem.constraints(problem.initial_state())
+        if constraints.equality.size and self.algorithm not in TAKES_EQUALITY:
+            raise ValueError(
+                f"method {self.name!r} cannot take hard equality constraints; nlopt "
+                f"algorithms that do: {', '.join(sorted(TAKES_EQUALITY))} (or use 'sqp')"
+            )
+        if constraints.inequality.size and self.algorithm not in TAKES_INEQUALITY:
+            raise ValueError(
+                f"method {self.name!r} cannot take hard inequality constraints; nlopt "
+                f"algorithms that do: {', '.join(sorted(TAKES_INEQUALITY))} (or use 'sqp')"
+            )
+
+    def solve(self, problem, state=None, **options):
+        options = options_with_defaults(options, self.options)
+        self._check_hard(problem)
+        counted = Counted(problem)
+        start_time = time.perf_counter()
+        start = problem.initial_state() if state is None else state
+        n = problem.size
+        cache = {}
+
+        def at(x):
+            key = x.tobytes()
+            if key not in cache:
+                cache.clear()
+                chart = problem.retraction_jacobian(x)
+                cache[key] = (counted.iterate(problem.retract(start, x)), chart)
+            return cache[key]
+
+        first = at(np.zeros(n))[0]
+        initial_energy = first.energy
+        history = [record(counted, first)]
+        best = {"iterate": first, "x": np.zeros(n)}
+        callback = options["callback"]
+        stopped = {"by_callback": False}
+
+        def objective(x, grad):
+            iterate, chart = at(x)
+            if grad.size:
+                grad[:] = chart.T @ iterate.gradient
+            if stopped["by_callback"]:
+                return iterate.energy
+            history.append(record(counted, iterate))
+            feasible = iterate.violation <= max(
+                options["constraint_tolerance"], best["iterate"].violation
+            )
+            if feasible and iterate.energy <= best["iterate"].energy:
+                best.update(iterate=iterate, x=x.copy())
+            if callback is not None and callback(history[-1]):
+                stopped["by_callback"] = True
+                opt.force_stop()
+            return iterate.energy
+
+        opt = nlopt.opt(getattr(nlopt, self.algorithm), n)
+        opt.set_min_objective(objective)
+        self._configure(opt, problem, options)
+        if getattr(problem, "has_hard", False):
+            self._add_constraints(opt, problem, at, options)
+        termination, message = None, ""
+        try:
+            x = opt.optimize(np.zeros(n))
+            code = opt.last_optimize_result()
+            iterate = at(x)[0]
+            if (
+                iterate.violation <= best["iterate"].violation
+                or iterate.energy < best["iterate"].energy
+            ):
+                best.update(iterate=iterate, x=x)
+            message = f"nlopt: {_CODES.get(code, str(code))}"
+            if code == nlopt.MAXEVAL_REACHED:
+                termination = Termination.MAX_ITERATIONS
+        except nlopt.ForcedStop:
+            message = "nlopt: forced stop"
+        except nlopt.RoundoffLimited:
+            message = "nlopt: roundoff limited"
+        except _NLOPT_ERRORS as error:
+            message = (
+                f"nlopt failed ({type(error).__name__}{': ' + str(error) if str(error) else ''})"
+            )
+            termination = Termination.FAILED
+        if stopped["by_callback"]:
+            termination, message = Termination.STOPPED, "the callback asked to stop"
+        final = best["iterate"]
+        if termination is None:
+            termination = self._classify(counted, final, options)
+        elif termination is Termination.FAILED:
+            if self._classify(counted, final, options) is Termination.CONVERGED:
+                termination = Termination.CONVERGED
+        elif termination is Termination.MAX_ITERATIONS:
+            if self._classify(counted, final, options) is Termination.CONVERGED:
+                termination = Termination.CONVERGED
+        return finish(
+            self.name,
+            counted,
+            final,
+            initial_energy,
+            termination,
+            message,
+            counted.evaluations,
+            start_time,
+            history,
+        )
+
+    def _configure(self, opt, problem, options):
+        limit = options["max_evaluations"]
+        if limit is None:
+            per_iteration = 20 * problem.size if self.derivative_free else 2
+            limit = options["max_iterations"] * per_iteration
+        opt.set_maxeval(int(limit))
+        opt.set_ftol_abs(options["tolerance"] * 1e-3)
+        opt.set_xtol_abs(options["step_tolerance"])
+        if not getattr(problem, "has_hard", False):
+            opt.set_stopval(options["tolerance"])
+        scale = problem.variable_scale()
+        if self.derivative_free:
+            opt.set_initial_step(0.05 * scale)
+        if self.global_ or options["bounds"] is not None:
+            reach = options["bounds"] if options["bounds"] is not None else 1.0
+            opt.set_lower_bounds(-reach * scale * np.pi)
+            opt.set_upper_bounds(reach * scale * np.pi)
+        if self.algorithm in NEEDS_LOCAL:
+            local_algorithm = nlopt.LN_BOBYQA if self.derivative_free else nlopt.LD_LBFGS
+            local = nlopt.opt(local_algorithm, problem.size)
+            local.set_ftol_abs(options["tolerance"] * 1e-3)
+            local.set_xtol_abs(options["step_tolerance"])
+            opt.set_local_optimizer(local)
+
+    def _add_constraints(self, opt, problem, at, options):
+        sample = at(np.zeros(problem.size))[0].memory["constraints"]
+        tolerance = options["constraint_tolerance"] * 1e-2
+        rows = _row_space(sample.equality_jacobian.toarray())
+
+        def equality(result, x, grad):
+            iterate, chart = at(x)
+            constraints = iterate.memory["constraints"]
+            result[:] = rows.T @ constraints.equality
+            if grad.size:
+                grad[:] = rows.T @ (constraints.equality_jacobian @ chart).toarray()
+
+        def inequality(result, x, grad):
+            iterate, chart = at(x)
+            constraints = iterate.memory["constraints"]
+            result[:] = -constraints.inequality
+            if grad.size:
+                grad[:] = -(constraints.inequality_jacobian @ chart).toarray()
+
+        if rows.shape[1]:
+            opt.add_equality_mconstraint(equality, np.full(rows.shape[1], tolerance))
+        if sample.inequality.size:
+            opt.add_inequality_mconstraint(inequality, np.full(sample.inequality.size, tolerance))
+
+    @staticmethod
+    def _classify(problem, iterate: Iterate, options):
+        satisfied = iterate.violation <= options["constraint_tolerance"]
+        if iterate.energy <= options["tolerance"] and satisfied:
+            return Termination.CONVERGED
+        if not satisfied:
+            return Termination.SMALL_STEP
+        gradient = scaled_gradient_norm(problem, iterate.gradient)
+        if not getattr(problem, "has_hard", False) and gradient <= 1e-6 * max(1.0, iterate.energy):
+            return Termination.STATIONARY
+        return Termination.SMALL_STEP
+
+
+def _row_space(jacobian):
+    """Orthonormal ``(m, r)`` basis of the range of an ``(m, n)`` equality Jacobian.
+
+    nlopt takes at most ``n`` equalities and wants them independent; a mate alone has
+    six rows of rank five, and a closed loop is redundant as a whole. The equalities
+    are handed over as their components on this basis, fixed at the start: near a
+    consistent solution the two sets define the same manifold.
+    """
+    if jacobian.shape[0] == 0:
+        return np.zeros((0, 0))
+    u, singular, _ = np.linalg.svd(jacobian, full_matrices=False)
+    rank = int(np.sum(singular > 1e-9 * max(1.0, singular.max(initial=0.0))))
+    return u[:, :rank]
+
+
+_NLOPT_ERRORS = (RuntimeError, ValueError, getattr(nlopt, "nlopt", nlopt).exception)
+
+_CODES = {
+    nlopt.SUCCESS: "success",
+    nlopt.STOPVAL_REACHED: "stopval reached",
+    nlopt.FTOL_REACHED: "ftol reached",
+    nlopt.XTOL_REACHED: "xtol reached",
+    nlopt.MAXEVAL_REACHED: "maximum evaluations reached",
+    nlopt.MAXTIME_REACHED: "maximum time reached",
+}

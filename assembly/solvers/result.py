@@ -1,0 +1,83 @@
+"""What every solver returns, whatever the method."""
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class Termination(enum.Enum):
+    """Why a run ended."""
+
+    CONVERGED = "converged"  # energy below the tolerance, hard constraints satisfied
+    STATIONARY = "stationary"  # a minimum with energy left: some constraints conflict
+    SMALL_STEP = "small_step"  # no step makes progress any more
+    MAX_ITERATIONS = "max_iterations"
+    STOPPED = "stopped"  # the callback asked to stop
+    FAILED = "failed"  # the method itself failed (nlopt's error codes)
+
+    @property
+    def success(self):
+        return self is Termination.CONVERGED
+
+
+@dataclass(frozen=True)
+class Iteration:
+    """One iterate: energy, scaled gradient norm, step length, hard constraint violation."""
+
+    energy: float
+    gradient_norm: float
+    step: float
+    violation: float
+    state: object = field(repr=False)
+
+
+@dataclass
+class SolveResult:
+    """The outcome of ``solve``: the same fields for every method.
+
+    ``state`` is the final state of the problem and ``poses`` its ``world_from_part``
+    matrices (``None`` for problems that are not assemblies). ``residuals`` lists, per
+    term added to the problem, the norm of each instance's residual. ``history`` holds
+    every iterate from the start, the start included.
+    """
+
+    method: str
+    termination: Termination
+    message: str
+    state: object
+    poses: dict | None
+    initial_energy: float
+    energy: float
+    violation: float
+    residuals: list
+    iterations: int
+    evaluations: int
+    seconds: float
+    history: list
+
+    @property
+    def success(self):
+        return self.termination.success
+
+    @property
+    def status(self):
+        """``converged``, ``conflicting`` or ``not_converged``, as report files say it."""
+        if self.termination is Termination.CONVERGED:
+            return "converged"
+        if self.termination is Termination.STATIONARY:
+            return "conflicting"
+        return "not_converged"
+
+    def brief_report(self):
+        return (
+            f"{self.method}: {self.termination.value} after {self.iterations} iterations "
+            f"({self.evaluations} evaluations, {self.seconds:.3f} s); energy "
+            f"{self.initial_energy:.3e} -> {self.energy:.3e}"
+            + (f", constraint violation {self.violation:.1e}" if self.violation else "")
+            + f". {self.message}"
+        )
+
+    def energies(self):
+        """``(iterations + 1,)`` energies of the history, for plots."""
+        return np.array([record.energy for record in self.history])
