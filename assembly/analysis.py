@@ -1,8 +1,9 @@
 """Diagnostics at a solution: freedoms left per part, redundant and conflicting constraints.
 
 All of it comes from the singular value decomposition of the stacked, unweighted
-constraint Jacobian (soft and hard rows, inequalities where violated): its null space
-gives the freedoms, and the rank each constraint adds to those before it tells which
+constraint Jacobian (soft and hard rows, inequalities where violated), its translation
+columns scaled by the size of their part so that lengths and angles weigh alike: its
+null space gives the freedoms, and the rank each constraint adds to those before it tells which
 constraints are implied by others. The analysis is dense; it is meant for assemblies
 of up to a few hundred parts.
 """
@@ -14,6 +15,7 @@ import numpy as np
 from energies.rotations import POSE_SIZE
 
 RANK_TOLERANCE = 1e-8
+PART_RANK_TOLERANCE = 1e-6  # on blocks of an orthonormal basis: below is roundoff
 
 
 @dataclass(frozen=True)
@@ -98,19 +100,26 @@ def null_space(matrix, tolerance=RANK_TOLERANCE):
     return vt[rank:].T
 
 
-def part_freedoms(problem, state, basis):
-    """``PartFreedom`` of each free part from a null-space basis of the unknowns."""
+def part_freedoms(problem, state, basis, scale):
+    """``PartFreedom`` of each free part from an orthonormal null-space basis.
+
+    The basis is in scaled unknowns (``unknown / scale``), where a part's translation
+    counts in units of its size, so that ranks compare like with like.
+    """
     out = []
     for k, part_index in enumerate(problem.free_parts):
-        block = basis[POSE_SIZE * k : POSE_SIZE * (k + 1)]
+        rows = slice(POSE_SIZE * k, POSE_SIZE * (k + 1))
+        block = basis[rows]
+        size = scale[rows][0]
         translation, rotation = block[:3], block[3:]
         freedom = PartFreedom(problem.parts[part_index].name)
         _, s, vt = np.linalg.svd(rotation, full_matrices=True)
-        rank = int(np.sum(s > RANK_TOLERANCE))
+        rank = int(np.sum(s > PART_RANK_TOLERANCE))
         rotation_free = vt[rank:].T
         if rotation_free.size:
             tu, ts, _ = np.linalg.svd(translation @ rotation_free, full_matrices=False)
-            freedom.translations = [tu[:, j] for j in range(int(np.sum(ts > RANK_TOLERANCE)))]
+            count = int(np.sum(ts > PART_RANK_TOLERANCE))
+            freedom.translations = [tu[:, j] for j in range(count)]
         sliding = np.array(freedom.translations).reshape(-1, 3)
         origin = state.translations[part_index]
         for j in range(rank):
@@ -119,7 +128,7 @@ def part_freedoms(problem, state, basis):
             shift = translation @ coefficients
             shift -= sliding.T @ (sliding @ shift)
             shift -= (shift @ axis) * axis
-            freedom.rotations.append(Rotation(axis, origin + np.cross(axis, shift)))
+            freedom.rotations.append(Rotation(axis, origin + size * np.cross(axis, shift)))
         out.append(freedom)
     return out
 
@@ -150,7 +159,8 @@ def diagnose(problem, state, tolerance=1e-10):
     ``tolerance`` is the energy below which a constraint counts as satisfied.
     """
     values, jacobian, owner = problem.rows(state)
-    dense = jacobian.toarray()
+    scale = problem.variable_scale()
+    dense = jacobian.toarray() * scale
     basis = null_space(dense)
     instances = problem.instances()
     labels = [problem.bindings[b].label for b, _ in instances]
@@ -164,4 +174,6 @@ def diagnose(problem, state, tolerance=1e-10):
         for i in np.argsort(-residuals, kind="stable")
         if residuals[i] > limit
     ]
-    return Diagnosis(basis.shape[1], part_freedoms(problem, state, basis), redundant, conflicting)
+    return Diagnosis(
+        basis.shape[1], part_freedoms(problem, state, basis, scale), redundant, conflicting
+    )

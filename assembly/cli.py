@@ -1,0 +1,263 @@
+"""The ``assemble`` command: run, check, view and demo (see SPEC.md).
+
+Exit status: 0 converged, 1 solved with some constraint unsatisfied, 2 bad input
+(one line ``error: <file>: <where>: <what>`` on stderr, nothing written).
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from assembly.analysis import diagnose
+from assembly.outputs import write_outputs
+from assembly.snap import snap_mates
+from assembly.solvers import get_solver, method_names, solve
+from assembly.solvers.nlopt_adapter import NloptSolver
+from assembly.spec import SpecError, build_problem, load_spec
+
+DIAGNOSE_LIMIT = 300  # parts; the analysis is dense
+MESHES = Path(__file__).resolve().parents[1] / "meshes"
+
+
+class BadInput(Exception):
+    """A bad command line, reported like a bad spec."""
+
+
+def _method(spec, override):
+    name = override or spec.solver.get("method", "newton")
+    where = "--method" if override else "solver.method"
+    try:
+        return name, get_solver(name), where
+    except ValueError as error:
+        raise SpecError(spec.path, where, str(error)) from None
+
+
+def _check_hard(spec, problem, solver, name, where):
+    hard = [c for c in spec.constraints if c.hard]
+    if not hard:
+        return
+    try:
+        if isinstance(solver, NloptSolver):
+            solver._check_hard(problem)
+        elif not solver.takes_hard:
+            raise ValueError(
+                f"method {name!r} cannot take hard constraints; use 'sqp' or nlopt:LD_SLSQP"
+            )
+    except ValueError as error:
+        raise SpecError(spec.path, f"{hard[0].where}.hard", str(error)) from None
+
+
+def prepare(spec_path, method=None, snap=None):
+    """Load, snap and build; every failure is a SpecError."""
+    spec = load_spec(spec_path)
+    name, solver, where = _method(spec, method)
+    distance = snap if snap is not None else spec.solver.get("snap", 0.0)
+    snapped = snap_mates(spec, distance) if distance > 0 else []
+    for constraint in snapped:
+        spec.add(constraint)
+    problem, slots = build_problem(spec)
+    _check_hard(spec, problem, solver, name, where)
+    return spec, problem, slots, name
+
+
+def _progress(stream):
+    start = time.perf_counter()
+    last = [start]
+
+    def callback(record):
+        now = time.perf_counter()
+        if now - start > 1.0 and now - last[0] > 0.5:
+            print(
+                f"  energy {record.energy:.3e}  gradient {record.gradient_norm:.2e}",
+                file=stream,
+                flush=True,
+            )
+            last[0] = now
+        return False
+
+    return callback
+
+
+def constraint_report(spec, slots, residuals, limit):
+    out = []
+    for constraint, binding in zip(spec.constraints, slots, strict=True):
+        entry = {"type": constraint.type}
+        for key in ("a", "b", "point", "surface", "part", "target"):
+            if key in constraint.keys and not isinstance(constraint.keys[key], list):
+                entry[key] = constraint.keys[key]
+        residual = float(residuals[binding].max(initial=0.0))
+        entry.update(residual=residual, satisfied=bool(residual <= limit))
+        if constraint.hard:
+            entry["hard"] = True
+        if constraint.snapped:
+            entry["snapped"] = True
+        out.append(entry)
+    return out
+
+
+def report_of(spec, problem, slots, result, tolerance):
+    limit = max(np.sqrt(tolerance), 1e-9)
+    constraints = constraint_report(spec, slots, result.residuals, limit)
+    status = result.status
+    if status == "converged" and not all(c["satisfied"] for c in constraints):
+        status = "not_converged"
+    report = {
+        "name": spec.name,
+        "status": status,
+        "method": result.method,
+        "iterations": result.iterations,
+        "evaluations": result.evaluations,
+        "energy": result.energy,
+        "initial_energy": result.initial_energy,
+        "seconds": result.seconds,
+        "message": result.message,
+        "constraints": constraints,
+        "snapped": [{"a": c.keys["a"], "b": c.keys["b"]} for c in spec.constraints if c.snapped],
+    }
+    if len(spec.parts) <= DIAGNOSE_LIMIT:
+        diagnosis = diagnose(problem, result.state, tolerance)
+        report["dof"] = {p.part: p.count for p in diagnosis.parts}
+        report["dof_description"] = [p.describe() for p in diagnosis.parts if p.count]
+        report["redundant"] = [f"{f.label}" for f in diagnosis.redundant]
+    return report
+
+
+def summary(report):
+    worst = max(report["constraints"], key=lambda c: c["residual"], default=None)
+    lines = [
+        f"{report['name']}: {report['status']} ({report['method']}), energy "
+        f"{report['initial_energy']:.3e} -> {report['energy']:.3e}, "
+        f"{report['iterations']} iterations, {report['seconds']:.3f} s",
+    ]
+    if worst is not None:
+        sides = " ".join(
+            str(worst[k]) for k in ("a", "b", "point", "surface", "part", "target") if k in worst
+        )
+        lines.append(f"worst constraint: {worst['type']} {sides}: residual {worst['residual']:.2e}")
+    if report["snapped"]:
+        lines.append(
+            f"snapped {len(report['snapped'])} mates: "
+            + ", ".join(f"{m['a']}-{m['b']}" for m in report["snapped"])
+        )
+    return "\n".join(lines)
+
+
+def command_run(args, render_default=False, animate_default=False):
+    spec, problem, slots, method = prepare(args.spec, args.method, args.snap)
+    tolerance = float(spec.solver.get("tolerance", 1e-10))
+    options = {"tolerance": tolerance, "callback": _progress(sys.stderr)}
+    if "max_iterations" in spec.solver:
+        options["max_iterations"] = int(spec.solver["max_iterations"])
+    result = solve(problem, method, **options)
+    report = report_of(spec, problem, slots, result, tolerance)
+    out = Path(args.output)
+    write_outputs(out, result.poses, report, spec.parts)
+    if args.render or render_default:
+        from assembly import viz
+
+        viz.render(spec.parts, result.poses, out / "assembly.png", title=spec.name)
+    if args.animate or animate_default:
+        from assembly import viz
+
+        path = [problem.poses(record.state) for record in result.history]
+        viz.animate(spec.parts, path, out / "assembly.gif", title=spec.name)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(summary(report))
+        print(f"wrote {out}/")
+    return 0 if report["status"] == "converged" else 1
+
+
+def command_check(args):
+    spec, problem, slots, method = prepare(args.spec, args.method, args.snap)
+    state = problem.initial_state()
+    diagnosis = diagnose(problem, state)
+    print(
+        f"{spec.path}: {len(spec.parts)} parts, {len(spec.constraints)} constraints, "
+        f"{problem.size} unknowns, method {method}"
+    )
+    print(f"{diagnosis.dof} degree{'s' * (diagnosis.dof != 1)} of freedom left")
+    for freedom in diagnosis.parts:
+        if freedom.count:
+            print(f"  {freedom.describe()}")
+    for finding in diagnosis.redundant:
+        print(f"  redundant: {finding.label}")
+    return 0
+
+
+def command_view(args):
+    from assembly import viz
+    from assembly.part import Part
+
+    folder = Path(args.folder)
+    glb, poses_file = folder / "assembly.glb", folder / "poses.json"
+    for needed in (glb, poses_file):
+        if not needed.is_file():
+            raise SpecError(folder, needed.name, "not found; run `assemble run` first")
+    import trimesh
+
+    scene = trimesh.load(glb, force="scene")
+    poses = json.loads(poses_file.read_text())
+    parts = [
+        Part(name, scene.geometry[scene.graph[name][1]])
+        for name in poses
+        if name in scene.graph.nodes
+    ]
+    shown = viz.view(parts, {p.name: np.asarray(poses[p.name]) for p in parts}, folder / "view.png")
+    if shown:
+        print(f"no display: wrote {shown}")
+    return 0
+
+
+def command_demo(args):
+    args.spec = MESHES / "demo.toml"
+    for name in ("method", "snap"):
+        setattr(args, name, None)
+    args.json = args.render = args.animate = False
+    return command_run(args, render_default=True, animate_default=True)
+
+
+def parser():
+    top = argparse.ArgumentParser(prog="assemble", description="Place rigid parts by constraints.")
+    top.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = top.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="solve a spec and write poses, report and scene")
+    check = sub.add_parser("check", help="validate a spec, count freedoms; solves nothing")
+    for p in (run, check):
+        p.add_argument("spec", type=Path)
+        p.add_argument("--method", help=f"one of {', '.join(method_names())}")
+        p.add_argument("--snap", type=float, help="mate nearby opposed ports within this distance")
+    run.add_argument("-o", "--output", default="out")
+    run.add_argument("--render", action="store_true", help="also write assembly.png")
+    run.add_argument("--animate", action="store_true", help="also write assembly.gif")
+    run.add_argument("--json", action="store_true", help="print the report as JSON")
+    view = sub.add_parser("view", help="show an output folder (a PNG without a display)")
+    view.add_argument("folder", type=Path)
+    demo = sub.add_parser("demo", help="solve and render the shipped pipe assembly")
+    demo.add_argument("-o", "--output", default="out")
+    for p in (run, check, view, demo):
+        p.add_argument("--debug", action="store_true", help="show tracebacks")
+    return top
+
+
+COMMANDS = {"run": command_run, "check": command_check, "view": command_view, "demo": command_demo}
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except SpecError as error:
+        if args.debug:
+            raise
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+
+def entry():
+    sys.exit(main())

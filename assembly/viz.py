@@ -1,0 +1,132 @@
+"""Pictures with pyvista: the assembled parts, and the solver's path as an animation.
+
+Meshes stay in part coordinates; each actor is posed by its ``user_matrix``. Without a
+display, rendering is off-screen (EGL or OSMesa, as the VTK build offers).
+"""
+
+import os
+
+import numpy as np
+
+from energies.rotations import exp, log
+
+PALETTE = [
+    "#4c72b0",
+    "#dd8452",
+    "#55a868",
+    "#c44e52",
+    "#8172b3",
+    "#937860",
+    "#da8bc3",
+    "#8c8c8c",
+    "#ccb974",
+    "#64b5cd",
+]
+
+
+def has_display():
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _pyvista():
+    if not has_display():
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    import pyvista
+
+    pyvista.OFF_SCREEN = not has_display()
+    return pyvista
+
+
+def _plotter(pv, off_screen, size):
+    plotter = pv.Plotter(off_screen=off_screen, window_size=size)
+    plotter.set_background("white")
+    plotter.enable_anti_aliasing("ssaa")
+    return plotter
+
+
+def _add_parts(pv, plotter, parts, poses, show_ports=True):
+    """Add one actor per part (and port arrows); returns ``{name: [actors]}``."""
+    actors = {}
+    for k, part in enumerate(parts):
+        matrix = np.asarray(poses[part.name])
+        colour = PALETTE[k % len(PALETTE)]
+        actor = plotter.add_mesh(
+            pv.wrap(part.mesh), color=colour, smooth_shading=False, specular=0.2
+        )
+        actor.user_matrix = matrix
+        actors[part.name] = [actor]
+        if show_ports:
+            for port in part.ports.values():
+                arrow = pv.Arrow(
+                    start=port.origin,
+                    direction=port.axis,
+                    scale=0.25 * part.size,
+                    tip_length=0.3,
+                    tip_radius=0.12,
+                    shaft_radius=0.04,
+                )
+                port_actor = plotter.add_mesh(arrow, color="black")
+                port_actor.user_matrix = matrix
+                actors[part.name].append(port_actor)
+    return actors
+
+
+def render(parts, poses, path, size=(1280, 960), title=None):
+    """Write a PNG of the parts at ``poses`` ``{name: world_from_part}``."""
+    pv = _pyvista()
+    plotter = _plotter(pv, True, size)
+    _add_parts(pv, plotter, parts, poses)
+    if title:
+        plotter.add_text(title, font_size=12, color="black")
+    plotter.view_isometric()
+    plotter.reset_camera()
+    plotter.screenshot(str(path))
+    plotter.close()
+
+
+def along_path(path_of_poses, frames):
+    """``frames`` poses spread evenly along a path, rotations interpolated on SO(3)."""
+    names = list(path_of_poses[0])
+    stack = np.array([[np.asarray(step[name]) for name in names] for step in path_of_poses])
+    out = []
+    for position in np.linspace(0.0, len(stack) - 1, frames):
+        k = min(int(position), len(stack) - 2) if len(stack) > 1 else 0
+        s = position - k
+        a, b = stack[k], stack[min(k + 1, len(stack) - 1)]
+        relative = log(b[:, :3, :3] @ np.swapaxes(a[:, :3, :3], 1, 2))
+        frame = a.copy()
+        frame[:, :3, :3] = exp(s * relative) @ a[:, :3, :3]
+        frame[:, :3, 3] = (1 - s) * a[:, :3, 3] + s * b[:, :3, 3]
+        out.append(dict(zip(names, frame, strict=True)))
+    return out
+
+
+def animate(parts, path_of_poses, path, size=(800, 600), frames=48, title=None):
+    """Write a GIF of the parts moving along a list of ``{name: world_from_part}``."""
+    pv = _pyvista()
+    plotter = _plotter(pv, True, size)
+    actors = _add_parts(pv, plotter, parts, path_of_poses[-1], show_ports=False)
+    if title:
+        plotter.add_text(title, font_size=11, color="black")
+    plotter.view_isometric()
+    plotter.reset_camera()
+    plotter.open_gif(str(path))
+    steps = along_path(path_of_poses, frames)
+    for poses in [*steps, *[steps[-1]] * 8]:
+        for name, group in actors.items():
+            for actor in group:
+                actor.user_matrix = poses[name]
+        plotter.write_frame()
+    plotter.close()
+
+
+def view(parts, poses, png_path):
+    """An interactive window where there is a display; otherwise a PNG at ``png_path``."""
+    if not has_display():
+        render(parts, poses, png_path)
+        return png_path
+    pv = _pyvista()
+    plotter = _plotter(pv, False, (1280, 960))
+    _add_parts(pv, plotter, parts, poses)
+    plotter.show()
+    return None

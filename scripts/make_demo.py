@@ -1,0 +1,167 @@
+"""Write the demo specs meshes/demo.toml (mates listed) and meshes/demo_snap.toml (snapped).
+
+    python scripts/make_demo.py
+
+A square pipe loop in a vertical plane, standing on a weld-neck flange seated on a
+plate: 4 long-radius elbows, 3 equal tees, 3 weld-neck flanges and a gasket, 2 elbows
+of 45 degrees, a concentric reducer, a cap and 11 straight pipes; a fixed support
+touches the bottom run. Parts are placed where the mates hold, then each free part is
+moved by a few degrees and millimetres (fixed seed), so that the solver has work to
+do. Both files hold the same layout; demo_snap.toml lists no mates and sets
+``snap``, so that ports find their partners themselves.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from assembly.examples import mated_pose
+from assembly.part import Port
+from assembly.spec import read_toml
+from energies.rotations import exp, log
+
+MESHES = Path(__file__).resolve().parents[1] / "meshes"
+
+# (part, mesh stem, parent port "part.port", own port): each part is placed by mating
+# its own port to the parent's; the first is placed by hand.
+TREE = [
+    ("base_flange", "flange_weld_neck", None, None),
+    ("riser", "pipe_straight_100", "base_flange.weld", "inlet"),
+    ("tee_bottom", "tee_equal", "riser.outlet", "branch"),
+    ("pipe_a2", "pipe_straight_250", "tee_bottom.outlet", "inlet"),
+    ("elbow_2", "elbow_90", "pipe_a2.outlet", "inlet"),
+    ("pipe_b1", "pipe_straight_250", "elbow_2.outlet", "inlet"),
+    ("flange_a", "flange_weld_neck", "pipe_b1.outlet", "weld"),
+    ("gasket", "gasket", "flange_a.face", "a"),
+    ("flange_b", "flange_weld_neck", "gasket.b", "face"),
+    ("pipe_b2", "pipe_straight_250", "flange_b.weld", "inlet"),
+    ("elbow_3", "elbow_90", "pipe_b2.outlet", "inlet"),
+    ("pipe_c2", "pipe_straight_250", "elbow_3.outlet", "inlet"),
+    ("tee_top", "tee_equal", "pipe_c2.outlet", "inlet"),
+    ("pipe_c1", "pipe_straight_250", "tee_top.outlet", "inlet"),
+    ("elbow_4", "elbow_90", "pipe_c1.outlet", "inlet"),
+    ("pipe_d1", "pipe_straight_250", "elbow_4.outlet", "inlet"),
+    ("tee_side", "tee_equal", "pipe_d1.outlet", "inlet"),
+    ("pipe_d2", "pipe_straight_250", "tee_side.outlet", "inlet"),
+    ("elbow_1", "elbow_90", "pipe_d2.outlet", "inlet"),
+    ("pipe_a1", "pipe_straight_250", "elbow_1.outlet", "inlet"),
+    ("vent_1", "pipe_straight_100", "tee_top.branch", "inlet"),
+    ("bend_1", "elbow_45", "vent_1.outlet", "inlet"),
+    ("vent_2", "pipe_straight_100", "bend_1.outlet", "inlet"),
+    ("bend_2", "elbow_45", "vent_2.outlet", "inlet"),
+    ("reducer", "reducer_concentric", "bend_2.outlet", "inlet"),
+    ("cap", "cap", "tee_side.branch", "inlet"),
+]
+CLOSING = ("pipe_a1.outlet", "tee_bottom.inlet")
+# placed half a turn about the mated port's axis: the loop rises from the bottom run,
+# and the branches of the top and side tees point out of the loop (the pipe after each
+# spun tee turns back, so that the loop stays in its plane)
+SPUN = {"pipe_a2", "tee_top", "pipe_c1", "tee_side", "pipe_d2"}
+FLIP_UP = np.diag([-1.0, -1.0, 1.0, 1.0])  # half a turn about the port axis
+
+
+def ports_of(stem):
+    table = read_toml(MESHES / f"{stem}.features.toml")["ports"]
+    return {n: Port.make(p["origin"], p["axis"], p["up"]) for n, p in table.items()}
+
+
+def layout():
+    """Assembled ``world_from_part`` of every part of the tree."""
+    ports = {name: ports_of(stem) for name, stem, _, _ in TREE}
+    poses = {"base_flange": np.eye(4)}
+    for name, _, parent, own in TREE[1:]:
+        parent_part, parent_port = parent.split(".")
+        pose = mated_pose(poses[parent_part], ports[parent_part][parent_port], ports[name][own])
+        poses[name] = _spin(pose, ports[name][own]) if name in SPUN else pose
+    return poses, ports
+
+
+def _spin(pose, port):
+    """``pose`` turned by half a turn about ``port``'s axis."""
+    frame = np.eye(4)
+    frame[:3, 2] = port.axis
+    frame[:3, 0] = port.up
+    frame[:3, 1] = np.cross(port.axis, port.up)
+    frame[:3, 3] = port.origin
+    return pose @ frame @ FLIP_UP @ np.linalg.inv(frame)
+
+
+def perturbed(poses, degrees, millimetres, seed=7):
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name, pose in poses.items():
+        if name == "base_flange":
+            out[name] = pose.copy()
+            continue
+        axis = rng.normal(size=3)
+        turn = exp(axis / np.linalg.norm(axis) * np.radians(degrees) * rng.uniform(0.3, 1.0))
+        moved = pose.copy()
+        moved[:3, :3] = turn @ pose[:3, :3]
+        moved[:3, 3] += rng.normal(size=3) / np.sqrt(3) * millimetres
+        out[name] = moved
+    out["base_flange"][:3, 3] += [8.0, -5.0, 12.0]
+    return out
+
+
+def _numbers(v):
+    return "[" + ", ".join(f"{x:.4f}" for x in v) + "]"
+
+
+def spec_text(poses, ports, with_mates, snap):
+    lines = [
+        "# The demo: a square 2-inch (DN 50) pipe loop standing on a flange, millimetres.",
+        "# Generated by scripts/make_demo.py; positions are rough, the solver places the parts.",
+        'name = "pipe loop demo"',
+        "",
+        "[solver]",
+        'method = "newton"',
+        "tolerance = 1e-8",
+    ]
+    if snap:
+        lines.append(f"snap = {snap}")
+    lines += ["", "[parts.plate]", 'mesh = "plate.stl"', "fixed = true"]
+    lines += [
+        "",
+        "[parts.support]",
+        'mesh = "support.stl"',
+        "fixed = true",
+        "position = [-200.0, 0.0, 0.0]",
+    ]
+    stems = {name: stem for name, stem, _, _ in TREE}
+    for name, pose in poses.items():
+        rotation = np.degrees(log(pose[:3, :3]))
+        lines += [
+            "",
+            f"[parts.{name}]",
+            f'mesh = "{stems[name]}.stl"',
+            f"position = {_numbers(pose[:3, 3])}",
+            f"rotation = {_numbers(rotation)}",
+        ]
+    lines += [
+        "",
+        "[[constraints]]",
+        'type = "surface_contact"',
+        'a = "base_flange.face"',
+        'b = "plate.top"',
+        "",
+        "[[constraints]]",
+        'type = "point_on_surface"',
+        'point = "support.tip"',
+        'surface = "pipe_a1.outer"',
+    ]
+    if with_mates:
+        mates = [(parent, f"{name}.{own}") for name, _, parent, own in TREE[1:]] + [CLOSING]
+        for a, b in mates:
+            lines += ["", "[[constraints]]", 'type = "mate"', f'a = "{a}"', f'b = "{b}"']
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    poses, ports = layout()
+    start = perturbed(poses, degrees=3.0, millimetres=12.0)
+    (MESHES / "demo.toml").write_text(spec_text(start, ports, True, 0.0))
+    (MESHES / "demo_snap.toml").write_text(spec_text(start, ports, False, 40.0))
+
+
+if __name__ == "__main__":
+    main()
