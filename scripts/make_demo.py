@@ -2,13 +2,15 @@
 
     python scripts/make_demo.py
 
-A square pipe loop in a vertical plane, standing on a weld-neck flange seated on a
-plate: 4 long-radius elbows, 3 equal tees, 3 weld-neck flanges and a gasket, 2 elbows
-of 45 degrees, a concentric reducer, a cap and 11 straight pipes; a fixed support
-touches the bottom run. Parts are placed where the mates hold, then each free part is
-moved by a few degrees and millimetres (fixed seed), so that the solver has work to
-do. Both files hold the same layout; demo_snap.toml lists no mates and sets
-``snap``, so that ports find their partners themselves.
+A rectangular pipe loop in a vertical plane, standing on a weld-neck flange seated
+on a plate: 4 long-radius elbows, 2 equal tees, 5 weld-neck flanges (a bolted pair in
+each upright), 2 elbows of 45 degrees, a concentric reducer and 12 straight pipes; a
+fixed support touches the bottom run. Between their elbows the runs are 627 mm long
+(pipe 250 + tee 127 + pipe 250) and the uprights 624 mm (pipe 250 + two flanges 124 +
+pipe 250), so opposite sides match and the loop closes. Parts are placed where the
+mates hold, then each free part is moved by a few degrees and millimetres (fixed
+seed), so that the solver has work to do. Both files hold the same layout;
+demo_snap.toml lists no mates and sets ``snap``, so that ports find their partners.
 """
 
 from pathlib import Path
@@ -32,8 +34,7 @@ TREE = [
     ("elbow_2", "elbow_90", "pipe_a2.outlet", "inlet"),
     ("pipe_b1", "pipe_straight_250", "elbow_2.outlet", "inlet"),
     ("flange_a", "flange_weld_neck", "pipe_b1.outlet", "weld"),
-    ("gasket", "gasket", "flange_a.face", "a"),
-    ("flange_b", "flange_weld_neck", "gasket.b", "face"),
+    ("flange_b", "flange_weld_neck", "flange_a.face", "face"),
     ("pipe_b2", "pipe_straight_250", "flange_b.weld", "inlet"),
     ("elbow_3", "elbow_90", "pipe_b2.outlet", "inlet"),
     ("pipe_c2", "pipe_straight_250", "elbow_3.outlet", "inlet"),
@@ -41,8 +42,9 @@ TREE = [
     ("pipe_c1", "pipe_straight_250", "tee_top.outlet", "inlet"),
     ("elbow_4", "elbow_90", "pipe_c1.outlet", "inlet"),
     ("pipe_d1", "pipe_straight_250", "elbow_4.outlet", "inlet"),
-    ("tee_side", "tee_equal", "pipe_d1.outlet", "inlet"),
-    ("pipe_d2", "pipe_straight_250", "tee_side.outlet", "inlet"),
+    ("flange_c", "flange_weld_neck", "pipe_d1.outlet", "weld"),
+    ("flange_d", "flange_weld_neck", "flange_c.face", "face"),
+    ("pipe_d2", "pipe_straight_250", "flange_d.weld", "inlet"),
     ("elbow_1", "elbow_90", "pipe_d2.outlet", "inlet"),
     ("pipe_a1", "pipe_straight_250", "elbow_1.outlet", "inlet"),
     ("vent_1", "pipe_straight_100", "tee_top.branch", "inlet"),
@@ -50,13 +52,12 @@ TREE = [
     ("vent_2", "pipe_straight_100", "bend_1.outlet", "inlet"),
     ("bend_2", "elbow_45", "vent_2.outlet", "inlet"),
     ("reducer", "reducer_concentric", "bend_2.outlet", "inlet"),
-    ("cap", "cap", "tee_side.branch", "inlet"),
 ]
 CLOSING = ("pipe_a1.outlet", "tee_bottom.inlet")
 # placed half a turn about the mated port's axis: the loop rises from the bottom run,
-# and the branches of the top and side tees point out of the loop (the pipe after each
-# spun tee turns back, so that the loop stays in its plane)
-SPUN = {"pipe_a2", "tee_top", "pipe_c1", "tee_side", "pipe_d2"}
+# and the branch of the top tee points out of the loop (the pipe after it turns back,
+# so that the loop stays in its plane)
+SPUN = {"pipe_a2", "tee_top", "pipe_c1"}
 FLIP_UP = np.diag([-1.0, -1.0, 1.0, 1.0])  # half a turn about the port axis
 
 

@@ -214,7 +214,7 @@ def parts():
         flange(),
         {
             "ports": {
-                "face": port([0, 0, 0], [0, 0, -1], [1, 0, 0]),
+                "face": port([0, 0, 0], [0, 0, -1], [1, 0, 0], FLANGE["od"] / 2),
                 "weld": port([0, 0, FLANGE["length"]], [0, 0, 1], [1, 0, 0]),
             },
             "surfaces": {"face": {"plane": {"point": [0, 0, 0], "normal": [0, 0, -1]}}},

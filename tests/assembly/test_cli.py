@@ -1,0 +1,138 @@
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from assembly.spec import read_toml
+
+from .cli_helpers import CHAIN, MESHES, ROOT, assemble, chain_spec
+
+
+def ports_of(stem):
+    return read_toml(MESHES / f"{stem}.features.toml")["ports"]
+
+
+def world(pose, port):
+    pose = np.asarray(pose)
+    return pose[:3, :3] @ port["origin"] + pose[:3, 3], pose[:3, :3] @ np.array(port["axis"])
+
+
+def test_a_run_converges_and_its_poses_satisfy_the_mates(tmp_path):
+    spec = chain_spec(tmp_path)
+    status, out, err = assemble("run", spec, "-o", tmp_path / "out")
+    assert status == 0, err
+    assert "converged" in out and "worst constraint" in out
+    folder = tmp_path / "out"
+    assert {p.name for p in folder.iterdir()} == {"poses.json", "report.json", "assembly.glb"}
+    poses = json.loads((folder / "poses.json").read_text())
+    pipe, elbow, short = (
+        ports_of(s) for s in ("pipe_straight_250", "elbow_90", "pipe_straight_100")
+    )
+    for (pa, a), (pb, b) in [
+        ((poses["base"], pipe["outlet"]), (poses["bend"], elbow["inlet"])),
+        ((poses["bend"], elbow["outlet"]), (poses["spool"], short["inlet"])),
+    ]:
+        (oa, na), (ob, nb) = world(pa, a), world(pb, b)
+        assert np.linalg.norm(oa - ob) < 1e-6
+        assert np.linalg.norm(na + nb) < 1e-6
+    up_a = np.asarray(poses["base"])[:3, :3] @ pipe["outlet"]["up"]
+    up_b = np.asarray(poses["bend"])[:3, :3] @ elbow["inlet"]["up"]
+    assert np.linalg.norm(up_a - up_b) < 1e-6
+    np.testing.assert_array_equal(poses["base"], np.eye(4))
+    report = json.loads((folder / "report.json").read_text())
+    assert report["status"] == "converged" and report["method"] == "newton"
+    assert [c["type"] for c in report["constraints"]] == ["mate", "mate"]
+    assert all(c["satisfied"] for c in report["constraints"])
+    assert report["dof"] == {"bend": 0, "spool": 1}
+
+
+def test_json_prints_the_report(tmp_path):
+    status, out, _ = assemble("run", chain_spec(tmp_path), "-o", tmp_path / "o", "--json")
+    assert status == 0
+    assert json.loads(out)["status"] == "converged"
+
+
+def test_glb_reloads_with_the_same_nodes_and_transforms(tmp_path):
+    assemble("run", chain_spec(tmp_path), "-o", tmp_path / "out")
+    poses = json.loads((tmp_path / "out" / "poses.json").read_text())
+    scene = trimesh.load(tmp_path / "out" / "assembly.glb", force="scene")
+    for name, pose in poses.items():
+        transform, geometry = scene.graph[name]
+        np.testing.assert_allclose(transform, pose, atol=1e-5)
+        assert len(scene.geometry[geometry].faces) > 0
+
+
+def validator():
+    folder = os.environ.get("GLTF_VALIDATOR_DIR", str(ROOT / ".ci" / "node"))
+    module = Path(folder) / "node_modules" / "gltf-validator"
+    return (
+        (Path(folder), shutil.which("node")) if module.is_dir() and shutil.which("node") else None
+    )
+
+
+def test_glb_passes_the_khronos_validator(tmp_path):
+    found = validator()
+    if found is None:
+        if os.environ.get("CI"):
+            pytest.fail("gltf-validator is not installed; .ci/run installs it")
+        pytest.skip("gltf-validator (npm) not installed")
+    folder, node = found
+    assemble("run", chain_spec(tmp_path), "-o", tmp_path / "out")
+    script = (
+        "const v = require('gltf-validator'); const fs = require('fs');"
+        "v.validateBytes(new Uint8Array(fs.readFileSync(process.argv[1])))"
+        ".then(r => { console.log(JSON.stringify(r.issues));"
+        " process.exit(r.issues.numErrors ? 1 : 0); })"
+        ".catch(e => { console.error(e); process.exit(2); });"
+    )
+    done = subprocess.run(
+        [node, "-e", script, str(tmp_path / "out" / "assembly.glb")],
+        cwd=folder,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert json.loads(done.stdout)["numErrors"] == 0
+
+
+def test_check_reports_the_freedoms_of_an_under_constrained_spec(tmp_path):
+    text = (
+        CHAIN.split("[[constraints]]")[0] + '[[constraints]]\ntype = "point_to_point"\n'
+        'a = "base.outlet"\nb = "bend.inlet"\n'
+    )
+    status, out, err = assemble("check", chain_spec(tmp_path, text))
+    assert status == 0, err
+    assert "9 degrees of freedom left" in out
+    assert "bend: 3 free: 3 rotations" in out
+    assert "spool: 6 free" in out
+    assert not (tmp_path / "out").exists()
+
+
+def test_render_and_animate_write_pictures(tmp_path):
+    status, _, err = assemble(
+        "run", chain_spec(tmp_path), "-o", tmp_path / "out", "--render", "--animate"
+    )
+    assert status == 0, err
+    png = trimesh.util.wrap_as_stream((tmp_path / "out" / "assembly.png").read_bytes())
+    assert png.read(8) == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "out" / "assembly.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    status, out, _ = assemble("view", tmp_path / "out")
+    assert status == 0 and (tmp_path / "out" / "view.png").is_file()
+
+
+def test_a_conflicting_spec_exits_with_status_1(tmp_path):
+    text = (
+        CHAIN + '\n[[constraints]]\ntype = "point_to_fixed"\npoint = "spool.outlet"\n'
+        "target = [0.0, 0.0, 0.0]\n"
+    )
+    status, out, _ = assemble("run", chain_spec(tmp_path, text), "-o", tmp_path / "out")
+    assert status == 1
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["status"] in ("conflicting", "not_converged")
+    assert not all(c["satisfied"] for c in report["constraints"])
