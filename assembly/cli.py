@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from assembly.analysis import diagnose
-from assembly.outputs import write_outputs
+from assembly.outputs import write_atomic, write_outputs
 from assembly.snap import snap_mates
 from assembly.solvers import get_solver, method_names, solve
 from assembly.solvers.nlopt_adapter import NloptSolver
@@ -214,6 +214,94 @@ def command_view(args):
     return 0
 
 
+def command_fit(args):
+    from assembly.fit import fit
+    from assembly.part import load_mesh
+
+    meshes = []
+    for path in (args.part, args.target):
+        if not Path(path).is_file():
+            raise SpecError(path, "mesh", "file not found")
+        try:
+            meshes.append(load_mesh(path))
+        except Exception as error:  # trimesh raises many kinds on a corrupt file
+            raise SpecError(path, "mesh", f"cannot read: {error}") from None
+    try:
+        get_solver(args.method)
+    except ValueError as error:
+        raise SpecError(args.part, "--method", str(error)) from None
+    if args.samples <= 0:
+        raise SpecError(args.part, "--samples", f"expected a positive number, got {args.samples}")
+    part_mesh, target_mesh = meshes
+    loss = None if args.loss == "none" else args.loss
+    try:
+        result = fit(
+            part_mesh,
+            target_mesh,
+            samples=args.samples,
+            method=args.method,
+            loss=loss,
+            trim=args.trim,
+        )
+    except ValueError as error:
+        raise SpecError(args.part, "fit", str(error)) from None
+    stem = Path(args.part).stem
+    report = {
+        "status": "converged",
+        "part": str(args.part),
+        "target": str(args.target),
+        "method": args.method,
+        "loss": args.loss,
+        "samples": result.samples,
+        "rms": result.rms,
+        "trimmed_rms": result.trimmed_rms,
+        "iterations": result.iterations,
+        "seconds": result.seconds,
+        "candidates": result.candidates,
+        "ambiguous": result.ambiguous,
+        "alternatives": [
+            {"world_from_part": pose.tolist(), "rms": rms} for pose, rms in result.alternatives
+        ],
+    }
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    from assembly.outputs import poses_json
+
+    write_atomic(out / "poses.json", poses_json({stem: result.world_from_part}))
+    write_atomic(out / "report.json", json.dumps(report, indent=2) + "\n")
+    if args.render or args.animate:
+        from assembly import viz
+        from energies.implicit import MeshImplicit
+
+        implicit = MeshImplicit(target_mesh)
+        if args.render:
+            viz.render_fit(
+                part_mesh, target_mesh, np.eye(4), result.world_from_part, implicit, out / "fit.png"
+            )
+        if args.animate:
+            from assembly.part import Part
+
+            parts = [Part("target", target_mesh, fixed=True), Part(stem, part_mesh)]
+            path = [{"target": np.eye(4), stem: np.eye(4)}]
+            path += [{"target": np.eye(4), stem: pose} for pose in result.path]
+            viz.animate(parts, path, out / "fit.gif", title=f"fit {stem}")
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        note = (
+            f", {len(result.alternatives)} equally good poses (symmetric part)"
+            if result.ambiguous
+            else ""
+        )
+        print(
+            f"fit {stem} onto {Path(args.target).stem}: rms {result.rms:.3e} "
+            f"(nearest 80%: {result.trimmed_rms:.3e}), {result.samples} samples, "
+            f"{result.iterations} iterations, {result.seconds:.2f} s{note}"
+        )
+        print(f"wrote {out}/")
+    return 0
+
+
 def command_demo(args):
     args.spec = MESHES / "demo.toml"
     for name in ("method", "snap"):
@@ -236,16 +324,33 @@ def parser():
     run.add_argument("--render", action="store_true", help="also write assembly.png")
     run.add_argument("--animate", action="store_true", help="also write assembly.gif")
     run.add_argument("--json", action="store_true", help="print the report as JSON")
+    fit = sub.add_parser("fit", help="fit a part mesh onto a target mesh")
+    fit.add_argument("part", type=Path)
+    fit.add_argument("target", type=Path)
+    fit.add_argument("-o", "--output", default="out")
+    fit.add_argument("--method", default="newton")
+    fit.add_argument("--samples", type=int, default=10_000)
+    fit.add_argument("--loss", choices=["huber", "cauchy", "none"], default="huber")
+    fit.add_argument("--trim", type=float, default=0.0, help="ignore this worst fraction")
+    fit.add_argument("--render", action="store_true", help="also write fit.png")
+    fit.add_argument("--animate", action="store_true", help="also write fit.gif")
+    fit.add_argument("--json", action="store_true", help="print the report as JSON")
     view = sub.add_parser("view", help="show an output folder (a PNG without a display)")
     view.add_argument("folder", type=Path)
     demo = sub.add_parser("demo", help="solve and render the shipped pipe assembly")
     demo.add_argument("-o", "--output", default="out")
-    for p in (run, check, view, demo):
+    for p in (run, check, fit, view, demo):
         p.add_argument("--debug", action="store_true", help="show tracebacks")
     return top
 
 
-COMMANDS = {"run": command_run, "check": command_check, "view": command_view, "demo": command_demo}
+COMMANDS = {
+    "run": command_run,
+    "check": command_check,
+    "fit": command_fit,
+    "view": command_view,
+    "demo": command_demo,
+}
 
 
 def main(argv=None):

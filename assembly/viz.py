@@ -37,6 +37,11 @@ def _pyvista():
     return pyvista
 
 
+def _surface(pv, mesh):
+    """A pyvista surface of a triangle mesh (vertices and faces only, no metadata)."""
+    return pv.PolyData.from_regular_faces(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+
+
 def _plotter(pv, off_screen, size):
     plotter = pv.Plotter(off_screen=off_screen, window_size=size)
     plotter.set_background("white")
@@ -51,7 +56,7 @@ def _add_parts(pv, plotter, parts, poses, show_ports=True):
         matrix = np.asarray(poses[part.name])
         colour = PALETTE[k % len(PALETTE)]
         actor = plotter.add_mesh(
-            pv.wrap(part.mesh), color=colour, smooth_shading=False, specular=0.2
+            _surface(pv, part.mesh), color=colour, smooth_shading=False, specular=0.2
         )
         actor.user_matrix = matrix
         actors[part.name] = [actor]
@@ -130,3 +135,31 @@ def view(parts, poses, png_path):
     _add_parts(pv, plotter, parts, poses)
     plotter.show()
     return None
+
+
+def render_fit(part_mesh, target_mesh, before, after, implicit, path, size=(1600, 800)):
+    """Two views, before and after a fit: the target in grey, the part coloured by distance."""
+    pv = _pyvista()
+    plotter = pv.Plotter(off_screen=True, window_size=size, shape=(1, 2))
+    plotter.set_background("white")
+    limit = None
+    for column, (title, pose) in enumerate((("before", before), ("after", after))):
+        plotter.subplot(0, column)
+        moved = part_mesh.copy().apply_transform(pose)
+        distance = np.abs(implicit.implicit(moved.vertices)[0])
+        limit = limit or max(float(np.percentile(distance, 95)), 1e-12)
+        plotter.add_mesh(_surface(pv, target_mesh), color="lightgrey", opacity=0.35)
+        surface = _surface(pv, moved)
+        surface["distance"] = distance
+        plotter.add_mesh(
+            surface,
+            scalars="distance",
+            cmap="viridis",
+            clim=(0.0, limit),
+            scalar_bar_args={"title": "distance", "color": "black"},
+        )
+        plotter.add_text(title, font_size=12, color="black")
+        plotter.view_isometric()
+    plotter.link_views()
+    plotter.screenshot(str(path))
+    plotter.close()

@@ -136,3 +136,42 @@ def test_a_conflicting_spec_exits_with_status_1(tmp_path):
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["status"] in ("conflicting", "not_converged")
     assert not all(c["satisfied"] for c in report["constraints"])
+
+
+def test_a_fit_constraint_mixes_with_mates_in_a_spec(tmp_path):
+    text = """
+[solver]
+tolerance = 1e-16
+max_iterations = 50
+
+[parts.target]
+mesh = "{elbow}"
+fixed = true
+
+[parts.copy]
+mesh = "{elbow}"
+position = [6.0, -4.0, 9.0]
+rotation = [5.0, -4.0, 6.0]
+
+[parts.spool]
+mesh = "{short}"
+position = [90.0, 0.0, 70.0]
+rotation = [0.0, 85.0, 0.0]
+
+[[constraints]]
+type = "fit"
+part = "copy"
+target = "target.mesh"
+samples = 2000
+
+[[constraints]]
+type = "mate"
+a = "copy.outlet"
+b = "spool.inlet"
+"""
+    status, _, err = assemble("run", chain_spec(tmp_path, text), "-o", tmp_path / "out")
+    assert status == 0, err
+    poses = json.loads((tmp_path / "out" / "poses.json").read_text())
+    np.testing.assert_allclose(poses["copy"], np.eye(4), atol=1e-6)
+    outlet = ports_of("elbow_90")["outlet"]
+    np.testing.assert_allclose(np.asarray(poses["spool"])[:3, 3], outlet["origin"], atol=1e-5)

@@ -1,0 +1,248 @@
+"""Mesh fitting: a part mesh placed onto a target mesh by the ``fit`` energy.
+
+Samples of the part (area-weighted, trimesh) are driven onto the target's implicit
+surface (its signed distance, one ``igl.AABB``) by the solvers. The result does not
+depend on the starting pose:
+
+1. centroids and principal axes of both surfaces give the four proper sign flips of
+   the axes; with a uniform sample of rotations they make the candidate starts, each
+   with the part's centroid moved onto the target's;
+2. all candidates are scored at once on a few hundred samples (one batched query),
+   the best few are polished by Newton on more samples, and the lowest energy wins;
+3. the winner is refined on all samples.
+
+Outliers are handled by iteratively reweighted least squares with a robust loss of
+``energies.losses`` (scale from the data) or by trimming the worst fraction. Where
+several distinct poses fit equally well (a symmetric part) the result says so and
+lists them.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from assembly.part import Part
+from assembly.problem import Problem
+from assembly.solvers import solve
+from energies.implicit import MeshImplicit
+from energies.losses import LOSSES, robust_scale
+from energies.rotations import log
+from energies.terms import PointOnSurface
+
+DEFAULT_SAMPLES = 10_000
+RANDOM_ROTATIONS = 120
+SCORE_SAMPLES = 300
+POLISH_SAMPLES = 250
+REFINE_SAMPLES = 3000
+POLISHED = 16
+DISTINCT_DEG = 5.0
+EQUALLY_GOOD = 1.25  # rms ratio within which two distinct poses count as equally good
+EQUALLY_GOOD_SIZE = 5e-4  # ... or rms difference, relative to the target's diagonal
+
+
+@dataclass
+class FitResult:
+    """A fit: ``world_from_part (4, 4)`` maps part coordinates into the target's frame."""
+
+    world_from_part: np.ndarray
+    rms: float  # root mean square distance of the samples to the target, target units
+    trimmed_rms: float  # the same over the nearest 80% of the samples
+    iterations: int
+    seconds: float
+    samples: int
+    ambiguous: bool = False
+    alternatives: list = field(default_factory=list)  # (world_from_part, rms) of equal fits
+    path: list = field(default_factory=list)  # poses from the chosen start to the result
+    candidates: int = 0
+
+
+def surface_frame(mesh, count, seed):
+    """Centroid ``(3,)`` and principal axes ``(3, 3)`` (columns) of a mesh's surface."""
+    points = mesh.sample(count, seed=np.random.default_rng(seed))
+    centroid = points.mean(axis=0)
+    _, vectors = np.linalg.eigh(np.cov((points - centroid).T))
+    vectors = vectors[:, ::-1]
+    if np.linalg.det(vectors) < 0:
+        vectors[:, 2] *= -1
+    return centroid, vectors
+
+
+def candidate_poses(part, target, seed):
+    """``(K, 4, 4)`` starting poses: principal-axis flips and uniformly sampled rotations."""
+    part_centre, part_axes = surface_frame(part, 4000, seed)
+    target_centre, target_axes = surface_frame(target, 4000, seed + 1)
+    flips = [np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])]
+    rotations = [target_axes @ f @ part_axes.T for f in flips]
+    rotations += list(Rotation.random(RANDOM_ROTATIONS, random_state=seed).as_matrix())
+    rotations = np.array(rotations)
+    poses = np.tile(np.eye(4), (len(rotations), 1, 1))
+    poses[:, :3, :3] = rotations
+    poses[:, :3, 3] = target_centre - rotations @ part_centre
+    return poses
+
+
+def trimmed_rms(distances, keep=0.8):
+    """RMS of the smallest ``keep`` fraction of distances, per row of ``(K, m)``."""
+    count = max(1, int(keep * distances.shape[-1]))
+    part = np.sort(np.abs(distances), axis=-1)[..., :count]
+    return np.sqrt(np.mean(part**2, axis=-1))
+
+
+def score(implicit, points, poses):
+    """Trimmed RMS distance ``(K,)`` of points ``(m, 3)`` under each pose, one batched query."""
+    moved = np.einsum("kij,mj->kmi", poses[:, :3, :3], points) + poses[:, None, :3, 3]
+    distances = implicit.implicit(moved.reshape(-1, 3))[0].reshape(len(poses), -1)
+    return trimmed_rms(distances)
+
+
+def rotation_angle_deg(a, b):
+    return float(np.degrees(np.linalg.norm(log(a[:3, :3] @ b[:3, :3].T))))
+
+
+class _Stage:
+    """A fit problem on a set of samples, reweighted by a robust loss or trimming."""
+
+    def __init__(self, part_mesh, target_part, implicit, points, loss, trim, floor):
+        self.moving = Part("part", part_mesh)
+        self.problem = Problem([target_part, self.moving])
+        self.binding = self.problem.add(
+            PointOnSurface(points, implicit.implicit), ("part", "target")
+        )
+        self.loss, self.trim, self.floor = loss, trim, floor
+        self.count = len(points)
+
+    def distances(self, pose):
+        rotation, translation = pose[:3, :3], pose[:3, 3]
+        return self.binding.term.implicit(self.binding.term.points @ rotation.T + translation)[0]
+
+    def reweight(self, pose):
+        distances = self.distances(pose)
+        weights = np.ones(self.count)
+        if self.loss is not None:
+            scale = robust_scale(distances, self.floor)
+            weights = LOSSES[self.loss](distances**2, scale)[1]
+        if self.trim > 0:
+            cut = np.quantile(np.abs(distances), 1.0 - self.trim)
+            weights = np.where(np.abs(distances) <= cut, weights, 0.0)
+        self.binding.sqrt_weight = np.sqrt(weights / self.count)[:, None]
+
+    def run(self, pose, method, rounds, iterations):
+        """Polish a pose; returns ``(pose, iterations, path)``."""
+        total, path = 0, [pose]
+        for _ in range(rounds):
+            self.reweight(pose)
+            state = self.problem.initial_state()
+            state.rotations[1], state.translations[1] = pose[:3, :3], pose[:3, 3]
+            result = solve(
+                self.problem,
+                method,
+                state=state,
+                tolerance=0.0,
+                max_iterations=iterations,
+                max_escapes=0,
+            )
+            total += result.iterations
+            previous, pose = pose, result.poses["part"]
+            path += [
+                h_pose["part"]
+                for h_pose in (self.problem.poses(h.state) for h in result.history[1:])
+            ]
+            moved = np.linalg.norm(pose[:3, 3] - previous[:3, 3])
+            if rotation_angle_deg(pose, previous) < 1e-4 and moved < 10 * self.floor:
+                break
+        return pose, total, path
+
+    def rms(self, pose):
+        return float(np.sqrt(np.mean(self.distances(pose) ** 2)))
+
+    def trimmed_rms(self, pose):
+        return float(trimmed_rms(self.distances(pose)))
+
+
+def fit(
+    part_mesh,
+    target_mesh,
+    samples=DEFAULT_SAMPLES,
+    method="newton",
+    loss="huber",
+    trim=0.0,
+    seed=0,
+    implicit=None,
+):
+    """Fit ``part_mesh`` onto ``target_mesh``; see the module docstring.
+
+    Parameters
+    ----------
+    part_mesh, target_mesh : trimesh.Trimesh, each in its own frame (not modified)
+    samples : number of area-weighted samples of the part for the final refinement
+    method : a least-squares method of ``assembly.solvers`` (without hard constraints)
+    loss : ``None``, ``"huber"`` or ``"cauchy"``; its scale comes from the data
+    trim : fraction of the worst samples to ignore in each reweighting (0 to 0.5)
+    implicit : the target's ``MeshImplicit`` where one is built already
+    """
+    if not 0.0 <= trim < 0.5:
+        raise ValueError(f"trim is a fraction below one half, got {trim}")
+    if loss is not None and loss not in LOSSES:
+        raise ValueError(f"unknown loss {loss!r}; known: {', '.join(LOSSES)}")
+    start = time.perf_counter()
+    implicit = implicit or MeshImplicit(target_mesh)
+    target_part = Part("target", target_mesh, fixed=True)
+    rng = np.random.default_rng(seed)
+    points = part_mesh.sample(int(samples), seed=rng)
+    diagonal = float(np.linalg.norm(np.ptp(target_mesh.vertices, axis=0)))
+    floor = 1e-6 * diagonal
+    poses = candidate_poses(part_mesh, target_mesh, seed)
+    scores = score(implicit, points[:SCORE_SAMPLES], poses)
+    polish = _Stage(part_mesh, target_part, implicit, points[:POLISH_SAMPLES], loss, trim, floor)
+    polished, iterations = [], 0
+    for index in np.argsort(scores)[:POLISHED]:
+        pose, used, path = polish.run(poses[index], method, rounds=2, iterations=8)
+        iterations += used
+        polished.append((polish.trimmed_rms(pose), pose, path))
+    polished.sort(key=lambda entry: entry[0])
+    best_rms, best_pose, path = polished[0]
+    refine = _Stage(part_mesh, target_part, implicit, points[:REFINE_SAMPLES], loss, trim, floor)
+    pose, used, middle = refine.run(best_pose, method, rounds=3, iterations=6)
+    iterations += used
+    final = _Stage(part_mesh, target_part, implicit, points, loss, trim, floor)
+    pose, used, tail = final.run(pose, method, rounds=1, iterations=2)
+    iterations += used
+    rms, trimmed = final.rms(pose), final.trimmed_rms(pose)
+    alternatives = _equally_good(polished, best_rms, EQUALLY_GOOD_SIZE * diagonal)
+    return FitResult(
+        world_from_part=pose,
+        rms=rms,
+        trimmed_rms=trimmed,
+        iterations=iterations,
+        seconds=time.perf_counter() - start,
+        samples=len(points),
+        ambiguous=len(alternatives) > 1,
+        alternatives=alternatives if len(alternatives) > 1 else [],
+        path=[*path, *middle, *tail],
+        candidates=len(poses),
+    )
+
+
+def _equally_good(polished, best_rms, slack):
+    """Distinct poses (more than 5 degrees apart) whose rms is close to the best.
+
+    Close means within ``EQUALLY_GOOD`` times the best, plus ``slack`` (a length): on
+    an exact copy the best fits to roundoff while a symmetric pose differs by the
+    tessellation.
+    """
+    chosen = []
+    for rms, pose, _ in polished:
+        if rms > EQUALLY_GOOD * best_rms + slack:
+            continue
+        if all(rotation_angle_deg(pose, other) > DISTINCT_DEG for other, _ in chosen):
+            chosen.append((pose, rms))
+    return chosen
+
+
+def pose_error(estimate, truth):
+    """``(rotation error in degrees, translation error)`` between two poses."""
+    return rotation_angle_deg(estimate, truth), float(
+        np.linalg.norm(estimate[:3, 3] - truth[:3, 3])
+    )

@@ -1,0 +1,118 @@
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from assembly.fit import fit, pose_error
+from assembly.part import load_mesh
+from energies.rotations import exp, matrix_from_pose
+
+from .cli_helpers import MESHES, assemble
+
+REAL = Path(__file__).resolve().parents[3] / "shared" / "real-meshes"
+needs_real = pytest.mark.skipif(not REAL.is_dir(), reason="../shared/real-meshes is absent")
+
+
+def motion(rng, degrees, size):
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    return matrix_from_pose(exp(axis * np.radians(degrees)), rng.normal(size=3) * 0.3 * size)
+
+
+def moved_copy(mesh, truth):
+    """The mesh in a part frame from which ``truth`` carries it back onto itself."""
+    return mesh.copy().apply_transform(np.linalg.inv(truth))
+
+
+@needs_real
+@pytest.mark.parametrize("degrees", [5, 90, 180])
+@pytest.mark.parametrize("name", ["fandisk.obj", "featuretype.STL", "idler_riser.STL", "bunny.ply"])
+def test_known_motions_of_real_meshes_are_recovered(name, degrees):
+    target = load_mesh(REAL / name)
+    truth = motion(np.random.default_rng(degrees), degrees, target.scale)
+    result = fit(moved_copy(target, truth), target)
+    rotation, translation = pose_error(result.world_from_part, truth)
+    assert rotation < 1e-3 and translation < 1e-6 * target.scale
+    assert result.rms < 1e-6 * target.scale
+    assert not result.ambiguous
+
+
+@pytest.mark.parametrize("degrees", [30, 120, 180])
+@pytest.mark.parametrize("stem", ["elbow_90", "tee_equal", "reducer_concentric"])
+def test_shipped_fittings_land_in_an_equally_good_pose(stem, degrees):
+    target = load_mesh(MESHES / f"{stem}.stl")
+    truth = motion(np.random.default_rng(degrees + 1), degrees, target.scale)
+    result = fit(moved_copy(target, truth), target, samples=3000)
+    assert result.rms < 1e-3 * target.scale
+
+
+def partial_scan(mesh, rng, noise):
+    """A third of the surface cut away, Gaussian noise on every vertex, 5% clutter."""
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    height = mesh.triangles_center @ direction
+    kept = mesh.submesh([np.flatnonzero(height > np.quantile(height, 1 / 3))], append=True)
+    kept.vertices = kept.vertices + rng.normal(size=kept.vertices.shape) * noise
+    count = len(kept.faces) // 20
+    centres = kept.bounds.mean(axis=0) + rng.uniform(-0.6, 0.6, (count, 3)) * np.ptp(kept.bounds, 0)
+    triangles = centres[:, None, :] + rng.normal(size=(count, 3, 3)) * 0.005 * mesh.scale
+    clutter = trimesh.Trimesh(
+        triangles.reshape(-1, 3), np.arange(3 * count).reshape(-1, 3), process=False
+    )
+    return trimesh.util.concatenate([kept, clutter])
+
+
+@needs_real
+@pytest.mark.parametrize("degrees", [60, 150])
+@pytest.mark.parametrize("name", ["bunny.ply", "fandisk.obj"])
+def test_a_partial_noisy_scan_with_outliers_is_recovered_within_its_noise(name, degrees):
+    target = load_mesh(REAL / name)
+    noise = 0.002 * target.scale
+    rng = np.random.default_rng(degrees)
+    truth = motion(rng, degrees, target.scale)
+    scan = partial_scan(target, rng, noise).apply_transform(np.linalg.inv(truth))
+    result = fit(scan, target)
+    rotation, translation = pose_error(result.world_from_part, truth)
+    assert translation < noise
+    assert rotation < np.degrees(noise / target.scale) * 50
+
+
+@needs_real
+def test_a_symmetric_part_reports_its_ambiguity():
+    target = load_mesh(REAL / "nut.ply")
+    truth = motion(np.random.default_rng(0), 70, target.scale)
+    result = fit(moved_copy(target, truth), target, samples=3000)
+    assert result.ambiguous and len(result.alternatives) >= 2
+    assert result.rms < 1e-3 * target.scale
+    angles = [pose_error(pose, result.alternatives[0][0])[0] for pose, _ in result.alternatives[1:]]
+    assert min(angles) > 5.0
+
+
+def test_bad_options_are_refused():
+    mesh = trimesh.creation.box()
+    with pytest.raises(ValueError, match="trim"):
+        fit(mesh, mesh, trim=0.7)
+    with pytest.raises(ValueError, match="unknown loss"):
+        fit(mesh, mesh, loss="tukey")
+
+
+def test_the_fit_command_writes_the_pose_under_the_part_stem(tmp_path):
+    target = load_mesh(MESHES / "elbow_45.stl")
+    truth = motion(np.random.default_rng(3), 100, target.scale)
+    moved = tmp_path / "scanned_elbow.ply"
+    moved_copy(target, truth).export(moved)
+    status, out, err = assemble(
+        "fit", moved, MESHES / "elbow_45.stl", "-o", tmp_path / "out", "--samples", "3000"
+    )
+    assert status == 0, err
+    poses = json.loads((tmp_path / "out" / "poses.json").read_text())
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert list(poses) == ["scanned_elbow"]
+    assert report["rms"] < 1e-3 * target.scale and report["samples"] == 3000
+    status, _, err = assemble(
+        "fit", tmp_path / "missing.stl", MESHES / "elbow_45.stl", "-o", tmp_path / "none"
+    )
+    assert status == 2 and err.startswith("error: ") and "missing.stl: mesh: file not found" in err
+    assert not (tmp_path / "none").exists()
