@@ -9,7 +9,8 @@ depend on the starting pose:
    with the part's centroid moved onto the target's;
 2. all candidates are scored at once on a few hundred samples (one batched query),
    the best few are polished by Newton on more samples, and the lowest energy wins;
-3. the winner is refined on all samples.
+3. the winner is refined on 3,000 samples, then 10,000, then takes one step on all
+   (coarse to fine: a query costs about 2 microseconds a point).
 
 Outliers are handled by iteratively reweighted least squares with a robust loss of
 ``energies.losses`` (scale from the data) or by trimming the worst fraction. Where
@@ -36,6 +37,7 @@ RANDOM_ROTATIONS = 120
 SCORE_SAMPLES = 300
 POLISH_SAMPLES = 250
 REFINE_SAMPLES = 3000
+MEDIUM_SAMPLES = 10_000  # beyond these, one Gauss-Newton step on all samples
 POLISHED = 16
 DISTINCT_DEG = 5.0
 EQUALLY_GOOD = 1.25  # rms ratio within which two distinct poses count as equally good
@@ -58,15 +60,26 @@ class FitResult:
     candidates: int = 0
 
 
-def surface_frame(mesh, count, seed):
-    """Centroid ``(3,)`` and principal axes ``(3, 3)`` (columns) of a mesh's surface."""
-    points = mesh.sample(count, seed=np.random.default_rng(seed))
+def surface_frame(surface, count, seed):
+    """Centroid ``(3,)`` and principal axes ``(3, 3)`` (columns) of a mesh or point set."""
+    points = _samples(surface, count, seed)
     centroid = points.mean(axis=0)
     _, vectors = np.linalg.eigh(np.cov((points - centroid).T))
     vectors = vectors[:, ::-1]
     if np.linalg.det(vectors) < 0:
         vectors[:, 2] *= -1
     return centroid, vectors
+
+
+def _samples(surface, count, seed):
+    """``count`` area-weighted samples of a mesh, or (at most ``count`` of) given points."""
+    if isinstance(surface, np.ndarray):
+        return (
+            surface
+            if len(surface) <= count
+            else surface[np.random.default_rng(seed).choice(len(surface), count, replace=False)]
+        )
+    return surface.sample(int(count), seed=np.random.default_rng(seed))
 
 
 def candidate_poses(part, target, seed):
@@ -104,8 +117,8 @@ def rotation_angle_deg(a, b):
 class _Stage:
     """A fit problem on a set of samples, reweighted by a robust loss or trimming."""
 
-    def __init__(self, part_mesh, target_part, implicit, points, loss, trim, floor):
-        self.moving = Part("part", part_mesh)
+    def __init__(self, target_part, implicit, points, loss, trim, floor):
+        self.moving = Part("part", target_part.mesh)
         self.problem = Problem([target_part, self.moving])
         self.binding = self.problem.add(
             PointOnSurface(points, implicit.implicit), ("part", "target")
@@ -175,8 +188,10 @@ def fit(
 
     Parameters
     ----------
-    part_mesh, target_mesh : trimesh.Trimesh, each in its own frame (not modified)
-    samples : number of area-weighted samples of the part for the final refinement
+    part_mesh : trimesh.Trimesh, or ``(n, 3)`` points (a scan), in the part's frame
+    target_mesh : trimesh.Trimesh in the target's frame; neither is modified
+    samples : number of area-weighted samples of a part mesh for the final refinement
+        (points are used as given)
     method : a least-squares method of ``assembly.solvers`` (without hard constraints)
     loss : ``None``, ``"huber"`` or ``"cauchy"``; its scale comes from the data
     trim : fraction of the worst samples to ignore in each reweighting (0 to 0.5)
@@ -189,13 +204,16 @@ def fit(
     start = time.perf_counter()
     implicit = implicit or MeshImplicit(target_mesh)
     target_part = Part("target", target_mesh, fixed=True)
-    rng = np.random.default_rng(seed)
-    points = part_mesh.sample(int(samples), seed=rng)
+    if isinstance(part_mesh, np.ndarray):
+        points = np.asarray(part_mesh, dtype=float)
+    else:
+        points = part_mesh.sample(int(samples), seed=np.random.default_rng(seed))
+    points = np.random.default_rng(seed).permutation(points)  # any prefix is a fair subset
     diagonal = float(np.linalg.norm(np.ptp(target_mesh.vertices, axis=0)))
     floor = 1e-6 * diagonal
     poses = candidate_poses(part_mesh, target_mesh, seed)
     scores = score(implicit, points[:SCORE_SAMPLES], poses)
-    polish = _Stage(part_mesh, target_part, implicit, points[:POLISH_SAMPLES], loss, trim, floor)
+    polish = _Stage(target_part, implicit, points[:POLISH_SAMPLES], loss, trim, floor)
     polished, iterations = [], 0
     for index in np.argsort(scores)[:POLISHED]:
         pose, used, path = polish.run(poses[index], method, rounds=2, iterations=8)
@@ -203,12 +221,18 @@ def fit(
         polished.append((polish.trimmed_rms(pose), pose, path))
     polished.sort(key=lambda entry: entry[0])
     best_rms, best_pose, path = polished[0]
-    refine = _Stage(part_mesh, target_part, implicit, points[:REFINE_SAMPLES], loss, trim, floor)
-    pose, used, middle = refine.run(best_pose, method, rounds=3, iterations=6)
-    iterations += used
-    final = _Stage(part_mesh, target_part, implicit, points, loss, trim, floor)
-    pose, used, tail = final.run(pose, method, rounds=1, iterations=2)
-    iterations += used
+    pose, tail = best_pose, []
+    for count, rounds, steps in (
+        (REFINE_SAMPLES, 3, 6),
+        (MEDIUM_SAMPLES, 1, 3),
+        (len(points), 1, 1),
+    ):
+        final = _Stage(target_part, implicit, points[:count], loss, trim, floor)
+        pose, used, more = final.run(pose, method, rounds=rounds, iterations=steps)
+        iterations += used
+        tail += more
+        if count >= len(points):
+            break
     rms, trimmed = final.rms(pose), final.trimmed_rms(pose)
     alternatives = _equally_good(polished, best_rms, EQUALLY_GOOD_SIZE * diagonal)
     return FitResult(
@@ -220,7 +244,7 @@ def fit(
         samples=len(points),
         ambiguous=len(alternatives) > 1,
         alternatives=alternatives if len(alternatives) > 1 else [],
-        path=[*path, *middle, *tail],
+        path=[*path, *tail],
         candidates=len(poses),
     )
 

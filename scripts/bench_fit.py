@@ -1,0 +1,155 @@
+"""Mesh fitting against the ICP peers, on the real meshes of ../shared/real-meshes.
+
+    python scripts/bench_fit.py [--seeds 50] [--meshes fandisk.obj bunny.ply ...]
+
+Part one: for 1,000, 10,000 and 100,000 points sampled from the part moved by a
+10 degree motion, with Gaussian noise of 0.1% of the diagonal, the rotation error
+(degrees), translation error, RMS distance to the true surface and seconds of this
+project's ``fit`` and of the peers that are installed: Open3D point-to-plane and
+point-to-point ICP (target: 200,000 points with normals sampled from the target
+mesh) and ``trimesh.registration.icp`` (reflection and scale off). Part two: the
+share of seeds in which each method lands in the right pose (rotation error below
+1 degree) from random motions of 30, 60 and 90 degrees, on 2,000 points.
+
+Open3D is optional (``pip install open3d``; on Debian it needs ``libusb-1.0-0``).
+"""
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from assembly.fit import fit, pose_error
+from assembly.part import load_mesh
+from energies.implicit import MeshImplicit
+from energies.rotations import exp, matrix_from_pose
+
+REAL = Path(__file__).resolve().parents[1].parent / "shared" / "real-meshes"
+MESHES = ["fandisk.obj", "featuretype.STL", "idler_riser.STL", "bunny.ply"]
+
+try:
+    import open3d
+except ImportError:  # optional benchmark dependency
+    open3d = None
+
+
+def motion(rng, degrees, size):
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    return matrix_from_pose(exp(axis * np.radians(degrees)), rng.normal(size=3) * 0.05 * size)
+
+
+def scan(target, truth, count, noise, rng):
+    """``count`` noisy points of the target surface, in the part frame ``truth^-1``."""
+    points = target.sample(count, seed=rng) + rng.normal(size=(count, 3)) * noise
+    inverse = np.linalg.inv(truth)
+    return points @ inverse[:3, :3].T + inverse[:3, 3]
+
+
+class Peers:
+    """The ICP methods, each ``(name, function(points) -> (pose, seconds))``."""
+
+    def __init__(self, target, implicit):
+        self.target = target
+        self.implicit = implicit
+        self.methods = [("project fit", self.project)]
+        if open3d is not None:
+            dense, faces = trimesh.sample.sample_surface(target, 200_000, seed=0)
+            cloud = open3d.geometry.PointCloud(open3d.utility.Vector3dVector(dense))
+            cloud.normals = open3d.utility.Vector3dVector(target.face_normals[faces])
+            self.cloud = cloud
+            self.methods += [
+                ("open3d point-to-plane", self.open3d_plane),
+                ("open3d point-to-point", self.open3d_point),
+            ]
+        self.methods.append(("trimesh icp", self.trimesh_icp))
+
+    def project(self, points):
+        start = time.perf_counter()
+        result = fit(points, self.target, implicit=self.implicit)
+        return result.world_from_part, time.perf_counter() - start
+
+    def _open3d(self, points, estimation):
+        start = time.perf_counter()
+        source = open3d.geometry.PointCloud(open3d.utility.Vector3dVector(points))
+        reach = 0.1 * self.target.scale
+        criteria = open3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=100)
+        result = open3d.pipelines.registration.registration_icp(
+            source, self.cloud, reach, np.eye(4), estimation, criteria
+        )
+        return np.asarray(result.transformation), time.perf_counter() - start
+
+    def open3d_plane(self, points):
+        return self._open3d(
+            points, open3d.pipelines.registration.TransformationEstimationPointToPlane()
+        )
+
+    def open3d_point(self, points):
+        return self._open3d(
+            points, open3d.pipelines.registration.TransformationEstimationPointToPoint()
+        )
+
+    def trimesh_icp(self, points):
+        start = time.perf_counter()
+        matrix, _, _ = trimesh.registration.icp(
+            points, self.target, initial=np.eye(4), max_iterations=50, reflection=False, scale=False
+        )
+        return matrix, time.perf_counter() - start
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=50)
+    parser.add_argument("--meshes", nargs="+", default=MESHES)
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1_000, 10_000, 100_000])
+    args = parser.parse_args()
+    print("part one: 10 degree motion, noise 0.1% of the diagonal")
+    print(
+        f"{'mesh':16s} {'points':>7s} {'method':22s} {'rot deg':>9s} {'trans/diag':>10s} "
+        f"{'rms/diag':>9s} {'seconds':>8s}"
+    )
+    peers = {}
+    for name in args.meshes:
+        target = load_mesh(REAL / name)
+        implicit = MeshImplicit(target)
+        peers[name] = Peers(target, implicit)
+        for count in args.sizes:
+            rng = np.random.default_rng(count)
+            truth = motion(rng, 10.0, target.scale)
+            points = scan(target, truth, count, 0.001 * target.scale, rng)
+            for method, run in peers[name].methods:
+                pose, seconds = run(points)
+                rotation, translation = pose_error(pose, truth)
+                moved = points @ pose[:3, :3].T + pose[:3, 3]
+                rms = float(np.sqrt(np.mean(implicit.implicit(moved)[0] ** 2)))
+                print(
+                    f"{name:16s} {count:7d} {method:22s} {rotation:9.4f} "
+                    f"{translation / target.scale:10.2e} {rms / target.scale:9.2e} "
+                    f"{seconds:8.3f}",
+                    flush=True,
+                )
+    print(f"\npart two: share of {args.seeds} seeds in the right pose (rotation error < 1 degree)")
+    print(
+        f"{'mesh':16s} {'degrees':>7s} "
+        + " ".join(f"{m:>22s}" for m, _ in peers[args.meshes[0]].methods)
+    )
+    for name in args.meshes:
+        target = peers[name].target
+        for degrees in (30, 60, 90):
+            wins = np.zeros(len(peers[name].methods))
+            for seed in range(args.seeds):
+                rng = np.random.default_rng(1000 * degrees + seed)
+                truth = motion(rng, degrees, target.scale)
+                points = scan(target, truth, 2000, 0.001 * target.scale, rng)
+                for k, (_, run) in enumerate(peers[name].methods):
+                    wins[k] += pose_error(run(points)[0], truth)[0] < 1.0
+            print(
+                f"{name:16s} {degrees:7d} " + " ".join(f"{w / args.seeds:22.0%}" for w in wins),
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()
