@@ -29,13 +29,15 @@ from assembly.problem import Problem
 from assembly.solvers import solve
 from energies.implicit import MeshImplicit
 from energies.losses import LOSSES, robust_scale
-from energies.rotations import log
+from energies.rotations import exp, log
 from energies.terms import PointOnSurface
 
+TUNING = {"huber": 1.345, "cauchy": 2.385}  # scales, in noise deviations, of 95% efficiency
 DEFAULT_SAMPLES = 10_000
 RANDOM_ROTATIONS = 120
-SCORE_SAMPLES = 300
-POLISH_SAMPLES = 250
+SCORE_SAMPLES = 200
+POLISH_SAMPLES = 200
+POLISH_ITERATIONS = 12
 REFINE_SAMPLES = 3000
 MEDIUM_SAMPLES = 10_000  # beyond these, one Gauss-Newton step on all samples
 POLISHED = 16
@@ -106,12 +108,85 @@ def trimmed_rms(distances, keep=0.8):
 def score(implicit, points, poses):
     """Trimmed RMS distance ``(K,)`` of points ``(m, 3)`` under each pose, one batched query."""
     moved = np.einsum("kij,mj->kmi", poses[:, :3, :3], points) + poses[:, None, :3, 3]
-    distances = implicit.implicit(moved.reshape(-1, 3))[0].reshape(len(poses), -1)
+    distances = implicit.side_implicit(moved.reshape(-1, 3))[0].reshape(len(poses), -1)
     return trimmed_rms(distances)
 
 
 def rotation_angle_deg(a, b):
     return float(np.degrees(np.linalg.norm(log(a[:3, :3] @ b[:3, :3].T))))
+
+
+def robust_weights(distances, loss, trim, floor):
+    """IRLS weights ``(K, m)`` of the distances of ``K`` poses, each scaled from its own data."""
+    weights = np.ones_like(distances)
+    if loss is not None:
+        scale = np.maximum(TUNING[loss] * 1.4826 * np.median(np.abs(distances), axis=1), floor)
+        weights = LOSSES[loss](distances**2, scale[:, None])[1]
+    if trim > 0:
+        cut = np.quantile(np.abs(distances), 1.0 - trim, axis=1)
+        weights = np.where(np.abs(distances) <= cut[:, None], weights, 0.0)
+    return weights / distances.shape[1]
+
+
+def polish_many(implicit, points, poses, iterations, loss=None, trim=0.0, floor=0.0):
+    """Levenberg-Marquardt on the fit energy of ``K`` poses at once.
+
+    Each pose keeps its own damping and accepts only steps that lower its own
+    (reweighted) energy; every iteration is one batched query of ``K m`` points and
+    ``K`` solves of 6x6 normal equations. The residual of a sample is the target's
+    signed distance at ``x = R p + t``, its Jacobian ``[g, (R p) x g]`` by the
+    increment convention of ``energies.rotations``.
+
+    Returns ``(poses (K, 4, 4), distances (K, m), path (iterations + 1, K, 4, 4))``.
+    """
+    count = len(poses)
+    rotations, translations = poses[:, :3, :3].copy(), poses[:, :3, 3].copy()
+
+    def evaluate(rotations, translations):
+        offsets = np.einsum("kij,mj->kmi", rotations, points)
+        value, gradient = implicit.side_implicit((offsets + translations[:, None]).reshape(-1, 3))
+        value = value.reshape(count, -1)
+        gradient = gradient.reshape(count, -1, 3)
+        return value, np.concatenate([gradient, np.cross(offsets, gradient)], axis=2)
+
+    distances, jacobian = evaluate(rotations, translations)
+    weights = robust_weights(distances, loss, trim, floor)
+    damping = np.full(count, 1e-4)
+    path = [_matrices(rotations, translations)]
+    for _ in range(iterations):
+        energy = np.sum(weights * distances**2, axis=1)
+        normal = np.einsum("kmi,km,kmj->kij", jacobian, weights, jacobian)
+        gradient = np.einsum("kmi,km,km->ki", jacobian, weights, distances)
+        diagonal = np.maximum(
+            np.einsum("kii->ki", normal), 1e-12 * normal.max(axis=(1, 2))[:, None]
+        )
+        step = -np.linalg.solve(
+            normal + damping[:, None, None] * _diag(diagonal), gradient[..., None]
+        )
+        step = step[..., 0]
+        new_rotations = exp(step[:, 3:]) @ rotations
+        new_translations = translations + step[:, :3]
+        new_distances, new_jacobian = evaluate(new_rotations, new_translations)
+        better = np.sum(weights * new_distances**2, axis=1) < energy
+        rotations[better], translations[better] = new_rotations[better], new_translations[better]
+        distances[better], jacobian[better] = new_distances[better], new_jacobian[better]
+        damping = np.where(better, np.maximum(damping / 3.0, 1e-12), damping * 4.0)
+        weights = robust_weights(distances, loss, trim, floor)
+        path.append(_matrices(rotations, translations))
+    return path[-1], distances, np.array(path)
+
+
+def _diag(rows):
+    out = np.zeros(rows.shape + (rows.shape[-1],))
+    index = np.arange(rows.shape[-1])
+    out[..., index, index] = rows
+    return out
+
+
+def _matrices(rotations, translations):
+    out = np.tile(np.eye(4), (len(rotations), 1, 1))
+    out[:, :3, :3], out[:, :3, 3] = rotations, translations
+    return out
 
 
 class _Stage:
@@ -121,7 +196,7 @@ class _Stage:
         self.moving = Part("part", target_part.mesh)
         self.problem = Problem([target_part, self.moving])
         self.binding = self.problem.add(
-            PointOnSurface(points, implicit.implicit), ("part", "target")
+            PointOnSurface(points, implicit.side_implicit), ("part", "target")
         )
         self.loss, self.trim, self.floor = loss, trim, floor
         self.count = len(points)
@@ -134,7 +209,7 @@ class _Stage:
         distances = self.distances(pose)
         weights = np.ones(self.count)
         if self.loss is not None:
-            scale = robust_scale(distances, self.floor)
+            scale = TUNING[self.loss] * robust_scale(distances, self.floor)
             weights = LOSSES[self.loss](distances**2, scale)[1]
         if self.trim > 0:
             cut = np.quantile(np.abs(distances), 1.0 - self.trim)
@@ -213,28 +288,38 @@ def fit(
     floor = 1e-6 * diagonal
     poses = candidate_poses(part_mesh, target_mesh, seed)
     scores = score(implicit, points[:SCORE_SAMPLES], poses)
-    polish = _Stage(target_part, implicit, points[:POLISH_SAMPLES], loss, trim, floor)
-    polished, iterations = [], 0
-    for index in np.argsort(scores)[:POLISHED]:
-        pose, used, path = polish.run(poses[index], method, rounds=2, iterations=8)
+    chosen = np.argsort(scores)[:POLISHED]
+    polished, distances, search = polish_many(
+        implicit, points[:POLISH_SAMPLES], poses[chosen], POLISH_ITERATIONS, loss, trim, floor
+    )
+    order = np.argsort(trimmed_rms(distances))
+    full_rms = np.sqrt(np.mean(distances**2, axis=1))
+    candidates = [(full_rms[k], polished[k]) for k in order]
+    pose, path = polished[order[0]], list(search[:, order[0]])
+    iterations = POLISH_ITERATIONS * POLISHED
+    stages = [(REFINE_SAMPLES, 8), (MEDIUM_SAMPLES, 4)]
+    if method == "newton":
+        stages.append((len(points), 2))
+    counts = {}
+    for count, steps in stages:
+        counts.setdefault(min(count, len(points)), steps)
+    for count, steps in counts.items():
+        refined, distances, more = polish_many(
+            implicit, points[:count], pose[None], steps, loss, trim, floor
+        )
+        pose = refined[0]
+        path += list(more[1:, 0])
+        iterations += steps
+    if method != "newton":
+        final = _Stage(target_part, implicit, points, loss, trim, floor)
+        pose, used, tail = final.run(pose, method, rounds=2, iterations=10)
         iterations += used
-        polished.append((polish.trimmed_rms(pose), pose, path))
-    polished.sort(key=lambda entry: entry[0])
-    best_rms, best_pose, path = polished[0]
-    pose, tail = best_pose, []
-    for count, rounds, steps in (
-        (REFINE_SAMPLES, 3, 6),
-        (MEDIUM_SAMPLES, 1, 3),
-        (len(points), 1, 1),
-    ):
-        final = _Stage(target_part, implicit, points[:count], loss, trim, floor)
-        pose, used, more = final.run(pose, method, rounds=rounds, iterations=steps)
-        iterations += used
-        tail += more
-        if count >= len(points):
-            break
-    rms, trimmed = final.rms(pose), final.trimmed_rms(pose)
-    alternatives = _equally_good(polished, best_rms, EQUALLY_GOOD_SIZE * diagonal)
+        path += tail
+        distances = final.distances(pose)[None]
+    elif len(counts) and max(counts) < len(points):
+        distances = implicit.side_implicit(points @ pose[:3, :3].T + pose[:3, 3])[0][None]
+    rms, trimmed = float(np.sqrt(np.mean(distances**2))), float(trimmed_rms(distances)[0])
+    alternatives = _equally_good(candidates, EQUALLY_GOOD_SIZE * diagonal)
     return FitResult(
         world_from_part=pose,
         rms=rms,
@@ -244,20 +329,23 @@ def fit(
         samples=len(points),
         ambiguous=len(alternatives) > 1,
         alternatives=alternatives if len(alternatives) > 1 else [],
-        path=[*path, *tail],
+        path=path,
         candidates=len(poses),
     )
 
 
-def _equally_good(polished, best_rms, slack):
-    """Distinct poses (more than 5 degrees apart) whose rms is close to the best.
+def _equally_good(candidates, slack):
+    """Distinct poses (more than 5 degrees apart) whose rms is close to the first's.
+
+    ``candidates`` are ``(rms over all samples, pose)``, the chosen one first.
 
     Close means within ``EQUALLY_GOOD`` times the best, plus ``slack`` (a length): on
     an exact copy the best fits to roundoff while a symmetric pose differs by the
     tessellation.
     """
     chosen = []
-    for rms, pose, _ in polished:
+    best_rms = candidates[0][0]
+    for rms, pose in candidates:
         if rms > EQUALLY_GOOD * best_rms + slack:
             continue
         if all(rotation_angle_deg(pose, other) > DISTINCT_DEG for other, _ in chosen):

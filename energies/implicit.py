@@ -11,6 +11,10 @@ Distances are negative inside, as libigl returns them. The sign comes from
 
 Both give the same sign on a closed mesh; the pseudonormal test costs a few
 vectorized numpy operations where the winding number costs a tree walk per point.
+
+The tree is built on a copy of the mesh whose edges are at most 5% of its diagonal
+(the same surface, split at edge midpoints): long thin triangles, common in CAD
+exports, make loose boxes and slow queries.
 """
 
 from typing import NamedTuple
@@ -20,6 +24,7 @@ import numpy as np
 import trimesh
 
 _BARYCENTRIC_TOLERANCE = 1e-9
+_MAX_EDGE = 0.05  # of the diagonal, for the tree
 
 
 class MeshQuery(NamedTuple):
@@ -41,16 +46,19 @@ class MeshImplicit:
     """
 
     def __init__(self, mesh):
-        self.vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
-        self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
-        if len(self.faces) == 0:
+        if len(mesh.faces) == 0:
             raise ValueError("the mesh has no faces")
+        self.scale = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))) or 1.0
+        vertices, faces = trimesh.remesh.subdivide_to_size(
+            mesh.vertices, mesh.faces, max_edge=_MAX_EDGE * self.scale
+        )
+        split = trimesh.Trimesh(vertices, faces, process=True)  # merges the new midpoints
+        self.vertices = np.ascontiguousarray(split.vertices, dtype=np.float64)
+        self.faces = np.ascontiguousarray(split.faces, dtype=np.int64)
         self.tree = igl.AABB()
         self.tree.init(self.vertices, self.faces)
         self.face_normals = _face_normals(self.vertices, self.faces)
-        self.scale = float(np.linalg.norm(np.ptp(self.vertices, axis=0))) or 1.0
-        probe = trimesh.Trimesh(self.vertices, self.faces, process=False)
-        self.closed = bool(probe.is_watertight and probe.is_winding_consistent)
+        self.closed = bool(split.is_watertight and split.is_winding_consistent)
         if self.closed:
             self.vertex_normals = igl.per_vertex_normals(
                 self.vertices, self.faces, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE
@@ -89,6 +97,25 @@ class MeshImplicit:
         """``(value (m,), gradient (m, 3))`` of the signed distance, as surfaces give it."""
         q = self.query(points)
         return q.value, q.gradient
+
+    def side_implicit(self, points):
+        """Distance signed by the side of the closest face, with its gradient.
+
+        Not a signed distance: the sign is that of the offset along the closest face's
+        normal, which can flip near edges. For energies of squared distances (``fit``)
+        it serves as well, since a residual and its Jacobian change sign together, and
+        it costs the tree query alone, with no pseudonormal or winding number.
+        """
+        points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        squared, face, closest = self.tree.squared_distance(self.vertices, self.faces, points)
+        offset = points - closest
+        distance = np.sqrt(squared)
+        normal = self.face_normals[face]
+        sign = np.where(np.einsum("ij,ij->i", offset, normal) < 0, -1.0, 1.0)
+        on_surface = distance <= 1e-12 * self.scale
+        safe = np.where(on_surface, 1.0, distance)
+        gradient = np.where(on_surface[:, None], normal, sign[:, None] * offset / safe[:, None])
+        return sign * distance, gradient
 
     def _pseudonormal(self, closest, face):
         """Angle-weighted pseudonormal of the face, edge or vertex that holds each point.
