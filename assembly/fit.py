@@ -8,8 +8,9 @@ depend on the starting pose:
    the axes; with a uniform sample of rotations they make the candidate starts, each
    with the part's centroid moved onto the target's;
 2. all candidates are scored at once on a few hundred samples (one batched query),
-   the best few are polished by Newton on more samples, and the lowest energy wins;
-3. the winner is refined on 3,000 samples, then 10,000, then takes one step on all
+   the best 16 are polished together by a Levenberg-Marquardt vectorized over poses,
+   the best 4 of those are refined on 3,000 samples, and the lowest energy wins;
+3. the winner is refined on 10,000 samples, then takes two steps on all of them
    (coarse to fine: a query costs about 2 microseconds a point).
 
 Outliers are handled by iteratively reweighted least squares with a robust loss of
@@ -37,10 +38,12 @@ DEFAULT_SAMPLES = 10_000
 RANDOM_ROTATIONS = 120
 SCORE_SAMPLES = 200
 POLISH_SAMPLES = 200
-POLISH_ITERATIONS = 12
+POLISH_ITERATIONS = 25
 REFINE_SAMPLES = 3000
 MEDIUM_SAMPLES = 10_000  # beyond these, one Gauss-Newton step on all samples
 POLISHED = 16
+FINALISTS = 4  # polished candidates refined on REFINE_SAMPLES before one is chosen
+REFINE_ITERATIONS = 8
 DISTINCT_DEG = 5.0
 EQUALLY_GOOD = 1.25  # rms ratio within which two distinct poses count as equally good
 EQUALLY_GOOD_SIZE = 5e-4  # ... or rms difference, relative to the target's diagonal
@@ -293,16 +296,24 @@ def fit(
         implicit, points[:POLISH_SAMPLES], poses[chosen], POLISH_ITERATIONS, loss, trim, floor
     )
     order = np.argsort(trimmed_rms(distances))
+    finalists = order[:FINALISTS]
+    refined, distances, more = polish_many(
+        implicit, points[:REFINE_SAMPLES], polished[finalists], REFINE_ITERATIONS, loss, trim, floor
+    )
+    ranking = np.argsort(trimmed_rms(distances))
     full_rms = np.sqrt(np.mean(distances**2, axis=1))
-    candidates = [(full_rms[k], polished[k]) for k in order]
-    pose, path = polished[order[0]], list(search[:, order[0]])
-    iterations = POLISH_ITERATIONS * POLISHED
-    stages = [(REFINE_SAMPLES, 8), (MEDIUM_SAMPLES, 4)]
+    candidates = [(full_rms[k], refined[k]) for k in ranking]
+    winner = ranking[0]
+    pose = refined[winner]
+    path = [*search[:, finalists[winner]], *more[1:, winner]]
+    iterations = POLISH_ITERATIONS * POLISHED + REFINE_ITERATIONS * FINALISTS
+    stages = [(MEDIUM_SAMPLES, 4)]
     if method == "newton":
         stages.append((len(points), 2))
     counts = {}
     for count, steps in stages:
-        counts.setdefault(min(count, len(points)), steps)
+        if count > REFINE_SAMPLES or count == len(points):
+            counts.setdefault(min(count, len(points)), steps)
     for count, steps in counts.items():
         refined, distances, more = polish_many(
             implicit, points[:count], pose[None], steps, loss, trim, floor

@@ -66,7 +66,7 @@ def partial_scan(mesh, rng, noise):
 
 @needs_real
 @pytest.mark.parametrize("degrees", [60, 150])
-@pytest.mark.parametrize("name", ["bunny.ply", "fandisk.obj"])
+@pytest.mark.parametrize("name", ["bunny.ply", "fandisk.obj", "featuretype.STL", "idler_riser.STL"])
 def test_a_partial_noisy_scan_with_outliers_is_recovered_within_its_noise(name, degrees):
     target = load_mesh(REAL / name)
     noise = 0.002 * target.scale
@@ -75,8 +75,9 @@ def test_a_partial_noisy_scan_with_outliers_is_recovered_within_its_noise(name, 
     scan = partial_scan(target, rng, noise).apply_transform(np.linalg.inv(truth))
     result = fit(scan, target)
     rotation, translation = pose_error(result.world_from_part, truth)
-    assert translation < noise
-    assert rotation < np.degrees(noise / target.scale) * 50
+    # within the noise: the part moves by less than twice the noise of one point
+    assert translation < 2 * noise
+    assert np.radians(rotation) * target.scale / 2 < 2 * noise
 
 
 @needs_real
