@@ -42,7 +42,7 @@ def _check_hard(spec, problem, solver, name, where):
         return
     try:
         if isinstance(solver, NloptSolver):
-            solver._check_hard(problem)
+            solver.check_hard(problem)
         elif not solver.takes_hard:
             raise ValueError(
                 f"method {name!r} cannot take hard constraints; use 'sqp' or nlopt:LD_SLSQP"

@@ -4,7 +4,7 @@
 
 A rectangular pipe loop in a vertical plane, standing on a weld-neck flange seated
 on a plate: 4 long-radius elbows, 2 equal tees, 5 weld-neck flanges (a bolted pair in
-each upright), 2 elbows of 45 degrees, a concentric reducer and 12 straight pipes; a
+each upright), 2 elbows of 45 degrees, a concentric reducer and 11 straight pipes; a
 fixed support touches the bottom run. Between their elbows the runs are 627 mm long
 (pipe 250 + tee 127 + pipe 250) and the uprights 624 mm (pipe 250 + two flanges 124 +
 pipe 250), so opposite sides match and the loop closes. Parts are placed where the

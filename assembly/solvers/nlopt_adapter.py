@@ -78,7 +78,8 @@ class NloptSolver:
         self.derivative_free = algorithm.split("_")[0] in ("LN", "GN")
         self.global_ = algorithm.split("_")[0] in ("GN", "GD", "G")
 
-    def _check_hard(self, problem):
+    def check_hard(self, problem):
+        """Refuse hard constraints of kinds the algorithm cannot take (ValueError)."""
         if not getattr(problem, "has_hard", False):
             return
         constraints = problem.constraints(problem.initial_state())
@@ -95,7 +96,7 @@ class NloptSolver:
 
     def solve(self, problem, state=None, **options):
         options = options_with_defaults(options, self.options)
-        self._check_hard(problem)
+        self.check_hard(problem)
         counted = Counted(problem)
         start_time = time.perf_counter()
         start = problem.initial_state() if state is None else state

@@ -111,6 +111,8 @@ def test_the_fit_command_writes_the_pose_under_the_part_stem(tmp_path):
     poses = json.loads((tmp_path / "out" / "poses.json").read_text())
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert list(poses) == ["scanned_elbow"]
+    assert (tmp_path / "out" / "fit.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "out" / "fit.gif").read_bytes()[:3] == b"GIF"
     assert report["rms"] < 1e-3 * target.scale and report["samples"] == 3000
     status, _, err = assemble(
         "fit", tmp_path / "missing.stl", MESHES / "elbow_45.stl", "-o", tmp_path / "none"

@@ -110,3 +110,41 @@ def test_input_mesh_is_not_modified():
 def test_empty_mesh_is_refused():
     with pytest.raises(ValueError, match="no faces"):
         MeshImplicit(trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)))
+
+
+def test_long_thin_faces_are_split_for_the_tree_without_changing_the_surface():
+    box = trimesh.creation.box(extents=(10.0, 1.0, 1.0))
+    implicit = MeshImplicit(box)
+    assert len(implicit.faces) > len(box.faces)
+    points = np.random.default_rng(4).uniform(-6, 6, (500, 3))
+    exact, _, _ = igl_distances(box, points)
+    np.testing.assert_allclose(np.abs(implicit.implicit(points)[0]), exact, atol=1e-12)
+
+
+def igl_distances(mesh, points):
+    import igl
+
+    tree = igl.AABB()
+    vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    tree.init(vertices, faces)
+    squared, face, closest = tree.squared_distance(vertices, faces, points)
+    return np.sqrt(squared), face, closest
+
+
+def test_side_signed_distance_has_the_same_square_and_a_consistent_gradient():
+    implicit = MeshImplicit(sphere(3))
+    rng = np.random.default_rng(5)
+    points = spherical_shell(rng, 300, 0.5, 1.8)
+    value, gradient = implicit.side_implicit(points)
+    signed, _ = implicit.implicit(points)
+    np.testing.assert_allclose(value**2, signed**2, atol=1e-12)
+    eps = 1e-6
+    for j in range(3):
+        step = np.zeros(3)
+        step[j] = eps
+        numeric = (
+            implicit.side_implicit(points + step)[0] ** 2
+            - implicit.side_implicit(points - step)[0] ** 2
+        ) / (2 * eps)
+        np.testing.assert_allclose(2 * value * gradient[:, j], numeric, atol=1e-6)
