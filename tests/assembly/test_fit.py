@@ -105,7 +105,15 @@ def test_the_fit_command_writes_the_pose_under_the_part_stem(tmp_path):
     moved = tmp_path / "scanned_elbow.ply"
     moved_copy(target, truth).export(moved)
     status, out, err = assemble(
-        "fit", moved, MESHES / "elbow_45.stl", "-o", tmp_path / "out", "--samples", "3000"
+        "fit",
+        moved,
+        MESHES / "elbow_45.stl",
+        "-o",
+        tmp_path / "out",
+        "--samples",
+        "3000",
+        "--render",
+        "--animate",
     )
     assert status == 0, err
     poses = json.loads((tmp_path / "out" / "poses.json").read_text())
