@@ -302,6 +302,60 @@ def command_fit(args):
     return 0
 
 
+def command_spacetime(args):
+    import io
+
+    from assembly.spacetime import solve, solve_best
+    from assembly.spacetime_spec import load_spacetime
+
+    problem = load_spacetime(args.spec)
+    trajectory = solve_best(problem) if problem.spheres or problem.meshes else solve(problem)
+    g = float(np.linalg.norm(problem.gravity)) or 1.0
+    satisfied = trajectory.constraint_violation <= 1e-8 and (
+        trajectory.dynamics_violation <= 1e-6 * problem.mass * g
+    )
+    report = {
+        "status": "converged" if satisfied else "not_converged",
+        "samples": problem.samples,
+        "objective": trajectory.objective,
+        "dynamics_violation": trajectory.dynamics_violation,
+        "constraint_violation": trajectory.constraint_violation,
+        "iterations": trajectory.iterations,
+        "seconds": trajectory.seconds,
+    }
+    table = io.StringIO()
+    np.savetxt(
+        table,
+        np.hstack([trajectory.t[:, None], trajectory.x, trajectory.f]),
+        delimiter=",",
+        header="t,x,y,z,fx,fy,fz",
+        comments="",
+        fmt="%.17g",
+    )
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "trajectory.csv", table.getvalue())
+    write_atomic(out / "report.json", json.dumps(report, indent=2) + "\n")
+    if args.render or args.animate:
+        from assembly import viz
+
+        if args.render:
+            viz.render_trajectory(problem, trajectory, out / "trajectory.png", out / "forces.png")
+        if args.animate:
+            viz.animate_trajectory(problem, trajectory, out / "trajectory.gif")
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(
+            f"spacetime: {report['status']}, objective {trajectory.objective:.6f}, "
+            f"{problem.samples} samples, {trajectory.iterations} iterations, "
+            f"{trajectory.seconds:.3f} s; dynamics violation {trajectory.dynamics_violation:.1e}, "
+            f"constraint violation {trajectory.constraint_violation:.1e}"
+        )
+        print(f"wrote {out}/")
+    return 0 if satisfied else 1
+
+
 def command_demo(args):
     args.spec = MESHES / "demo.toml"
     for name in ("method", "snap"):
@@ -335,11 +389,17 @@ def parser():
     fit.add_argument("--render", action="store_true", help="also write fit.png")
     fit.add_argument("--animate", action="store_true", help="also write fit.gif")
     fit.add_argument("--json", action="store_true", help="print the report as JSON")
+    spacetime = sub.add_parser("spacetime", help="least-force particle trajectory (spacetime)")
+    spacetime.add_argument("spec", type=Path)
+    spacetime.add_argument("-o", "--output", default="out")
+    spacetime.add_argument("--render", action="store_true", help="also write pictures")
+    spacetime.add_argument("--animate", action="store_true", help="also write trajectory.gif")
+    spacetime.add_argument("--json", action="store_true", help="print the report as JSON")
     view = sub.add_parser("view", help="show an output folder (a PNG without a display)")
     view.add_argument("folder", type=Path)
     demo = sub.add_parser("demo", help="solve and render the shipped pipe assembly")
     demo.add_argument("-o", "--output", default="out")
-    for p in (run, check, fit, view, demo):
+    for p in (run, check, fit, spacetime, view, demo):
         p.add_argument("--debug", action="store_true", help="show tracebacks")
     return top
 
@@ -348,6 +408,7 @@ COMMANDS = {
     "run": command_run,
     "check": command_check,
     "fit": command_fit,
+    "spacetime": command_spacetime,
     "view": command_view,
     "demo": command_demo,
 }

@@ -106,11 +106,11 @@ class Spec:
 
     def add(self, constraint):
         """Check and append a constraint made in code (a snapped mate, say)."""
-        resolve(_Checker(self.path), self, constraint)
+        resolve(Checker(self.path), self, constraint)
         self.constraints.append(constraint)
 
 
-class _Checker:
+class Checker:
     """Type checks that name the file and the place."""
 
     def __init__(self, path):
@@ -298,7 +298,7 @@ def _part(check, name, table, base):
     sidecar = mesh_path.with_name(mesh_path.stem + ".features.toml")
     if sidecar.is_file():
         side = read_toml(sidecar)
-        side_check = _Checker(sidecar)
+        side_check = Checker(sidecar)
         side_check.keys(side, {"ports", "points", "surfaces"}, "")
         ports, points, surfaces = _features(side_check, side, "", mesh)
     own_ports, own_points, own_surfaces = _features(check, table, where, mesh)
@@ -317,7 +317,7 @@ def load_spec(path):
     """Read and check a spec file; returns a ``Spec`` or raises ``SpecError``."""
     path = Path(path)
     document = read_toml(path)
-    check = _Checker(path)
+    check = Checker(path)
     check.keys(document, {"name", "solver", "parts", "constraints"}, "")
     solver = dict(check.table(document.get("solver", {}), "solver"))
     check.keys(solver, SOLVER_KEYS, "solver")

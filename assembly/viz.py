@@ -163,3 +163,85 @@ def render_fit(part_mesh, target_mesh, before, after, implicit, path, size=(1600
     plotter.link_views()
     plotter.screenshot(str(path))
     plotter.close()
+
+
+def _obstacles(pv, plotter, problem, extent):
+    for center, radius in problem.spheres:
+        plotter.add_mesh(
+            pv.Sphere(radius=radius, center=center, theta_resolution=48, phi_resolution=48),
+            color="#c44e52",
+            opacity=0.5,
+        )
+    for point, normal in problem.planes:
+        plotter.add_mesh(
+            pv.Plane(center=point, direction=normal, i_size=extent, j_size=extent),
+            color="#cccccc",
+            opacity=0.6,
+        )
+    for implicit, _ in problem.meshes:
+        plotter.add_mesh(
+            pv.PolyData.from_regular_faces(implicit.vertices, implicit.faces),
+            color="#c44e52",
+            opacity=0.5,
+        )
+
+
+def render_trajectory(problem, trajectory, path, forces_path, size=(1280, 960)):
+    """The path with force arrows and obstacles (PNG), and a plot of |f(t)| (PNG)."""
+    pv = _pyvista()
+    x, f = trajectory.x, trajectory.f
+    extent = 1.5 * float(np.ptp(x, axis=0).max() or 1.0)
+    plotter = _plotter(pv, True, size)
+    _obstacles(pv, plotter, problem, extent)
+    plotter.add_mesh(pv.lines_from_points(x).tube(radius=0.004 * extent), color="#4c72b0")
+    every = max(1, len(x) // 30)
+    magnitude = np.linalg.norm(f, axis=1)
+    scale = 0.15 * extent / max(float(magnitude.max()), 1e-12)
+    arrows = pv.PolyData(x[::every])
+    arrows["force"] = f[::every] * scale
+    arrows["length"] = magnitude[::every] * scale
+    plotter.add_mesh(
+        arrows.glyph(
+            orient="force",
+            scale="length",
+            factor=1.0,
+            geom=pv.Arrow(shaft_radius=0.02, tip_radius=0.06),
+        ),
+        color="#dd8452",
+    )
+    plotter.add_text(f"objective {trajectory.objective:.4f}", font_size=12, color="black")
+    plotter.view_isometric()
+    plotter.screenshot(str(path))
+    plotter.close()
+    graph = _plotter(pv, True, (1000, 560))
+    t, inner = trajectory.t[1:-1], magnitude[1:-1]  # forces live at the interior samples
+    span_t = float(np.ptp(trajectory.t)) or 1.0
+    top = float(inner.max()) or 1.0
+    curve = np.column_stack([t, inner * 0.5 * span_t / top, np.zeros_like(inner)])
+    graph.add_mesh(pv.lines_from_points(curve), color="#dd8452", line_width=3)
+    graph.show_grid(
+        xtitle="t",
+        ytitle="|f|",
+        color="black",
+        axes_ranges=[trajectory.t[0], trajectory.t[-1], 0.0, top, 0.0, 0.0],
+    )
+    graph.view_xy()
+    graph.screenshot(str(forces_path))
+    graph.close()
+
+
+def animate_trajectory(problem, trajectory, path, size=(800, 600), frames=60):
+    """A GIF of the particle in flight along its path."""
+    pv = _pyvista()
+    x = trajectory.x
+    extent = 1.5 * float(np.ptp(x, axis=0).max() or 1.0)
+    plotter = _plotter(pv, True, size)
+    _obstacles(pv, plotter, problem, extent)
+    plotter.add_mesh(pv.lines_from_points(x), color="#4c72b0", line_width=2)
+    ball = plotter.add_mesh(pv.Sphere(radius=0.03 * extent), color="#55a868")
+    plotter.view_isometric()
+    plotter.open_gif(str(path))
+    for index in np.linspace(0, len(x) - 1, frames).round().astype(int):
+        ball.position = x[index]
+        plotter.write_frame()
+    plotter.close()

@@ -42,6 +42,10 @@ def solve_kkt(hessian, gradient, jacobian, values, regularization=1e-10, refinem
     gradient : (n,)
     jacobian : (m, n) sparse
     values : (m,)
+    regularization : relative size of the quasi-definite regularization; with 0 the
+        exact KKT matrix is factored with partial pivoting first (accurate however
+        ill-conditioned, as for long spacetime problems), and regularized only where
+        it is singular.
 
     Returns
     -------
@@ -50,11 +54,22 @@ def solve_kkt(hessian, gradient, jacobian, values, regularization=1e-10, refinem
     n, m = hessian.shape[0], jacobian.shape[0]
     hessian = sp.csr_matrix(hessian)
     jacobian = sp.csr_matrix(jacobian)
+    exact = sp.bmat([[hessian, jacobian.T], [jacobian, None]], format="csc")
+    rhs = np.concatenate([-gradient, -values])
+    if regularization == 0:
+        try:
+            factor = spla.splu(exact, permc_spec="COLAMD")
+            solution = factor.solve(rhs)
+            if np.all(np.isfinite(solution)):
+                solution = solution + factor.solve(rhs - exact @ solution)
+                return KKTSolution(solution[:n], -solution[n:])
+        except RuntimeError:  # exactly singular: redundant or under-determined
+            pass
+        regularization = 1e-10
     h_scale = max(1.0, float(np.abs(hessian.diagonal()).max(initial=0.0)))
     row_norms = np.asarray(jacobian.multiply(jacobian).sum(axis=1)).ravel()
     a_scale = max(1.0, float(row_norms.max(initial=0.0)))
     e1, e2 = regularization * h_scale, regularization * a_scale
-    exact = sp.bmat([[hessian, jacobian.T], [jacobian, None]], format="csc")
     regularized = sp.bmat(
         [[hessian + e1 * sp.identity(n), jacobian.T], [jacobian, -e2 * sp.identity(m)]],
         format="csc",
@@ -65,7 +80,6 @@ def solve_kkt(hessian, gradient, jacobian, values, regularization=1e-10, refinem
         diag_pivot_thresh=0.0,
         options={"SymmetricMode": True},
     )
-    rhs = np.concatenate([-gradient, -values])
     solution = factor.solve(rhs)
     for _ in range(refinements):
         solution = solution + factor.solve(rhs - exact @ solution)

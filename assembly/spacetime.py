@@ -1,0 +1,320 @@
+"""Spacetime constraints for a particle (Witkin & Kass 1988), solved by sparse SQP.
+
+Samples ``x_0..x_{n-1}`` at ``t_i = start + i h``, forces ``f_i`` at the interior
+samples ``i = 1..n-2``; dynamics ``m (x_{i+1} - 2 x_i + x_{i-1}) / h^2 - f_i - m g = 0``
+there; objective ``R = h sum |f_i|^2``. Constraints: positions and velocities at a
+time (a velocity at sample ``k`` is ``(x_k - x_{k-1}) / h``, ``(x_1 - x_0) / h`` at the
+first), and inequalities at every sample: above a plane, outside a sphere, outside a
+mesh (its implicit function, with a margin).
+
+The unknowns are the positions and the scaled forces ``phi_i = (h^2 / m) f_i`` (a
+position change), so that the dynamics rows read
+``x_{i+1} - 2 x_i + x_{i-1} - phi_i = h^2 g`` with coefficients of order one whatever
+``h``; ``R`` is ``(m^2 / h^3) sum |phi_i|^2``, a constant times ``sum |phi_i|^2``, whose
+Hessian ``2 I`` the solver uses (the minimizer does not depend on the constant; ``m/h^2``
+would reach 1e10 at n = 100,000). Each SQP iteration solves the quadratic program with
+the constraints linearized by one sparse KKT solve per active-set change
+(``assembly.solvers.sqp.solve_kkt``); with equalities only it is exact at once.
+Unknowns are ordered by time (``x_0, x_1, phi_1, x_2, phi_2, ...``), so the KKT matrix
+is banded and a solve costs time linear in ``n``.
+
+The state is written per sample (``x`` then ``f``), so that a rigid part's pose and
+wrench can take the particle's place later.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from assembly.solvers.sqp import solve_kkt
+
+DIM = 3
+
+
+@dataclass
+class Trajectory:
+    """A solved trajectory: ``t (n,)``, ``x (n, 3)``, ``f (n, 3)`` (zero at both ends)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    f: np.ndarray
+    objective: float
+    dynamics_violation: float  # largest |m a - f - m g|, in force units
+    constraint_violation: (
+        float  # largest violation of the position, velocity and inequality constraints
+    )
+    iterations: int
+    seconds: float
+    setup_seconds: float
+    history: list = field(default_factory=list)  # x (n, 3) of every iterate
+
+
+@dataclass
+class Particle:
+    """The problem: mass, gravity, time span and constraints."""
+
+    mass: float = 1.0
+    gravity: tuple = (0.0, 0.0, -9.81)
+    start: float = 0.0
+    end: float = 1.0
+    samples: int = 101
+    positions: list = field(default_factory=list)  # (time, (3,))
+    velocities: list = field(default_factory=list)  # (time, (3,))
+    planes: list = field(default_factory=list)  # (point (3,), unit normal (3,))
+    spheres: list = field(default_factory=list)  # (center (3,), radius)
+    meshes: list = field(default_factory=list)  # (MeshImplicit, margin)
+
+    @property
+    def step(self):
+        return (self.end - self.start) / (self.samples - 1)
+
+    def index(self, t):
+        """The sample nearest to time ``t``."""
+        return int(np.clip(round((t - self.start) / self.step), 0, self.samples - 1))
+
+
+class Layout:
+    """Column of each unknown in the time-ordered vector ``x_0, x_1, f_1, ..., x_{n-1}``."""
+
+    def __init__(self, n):
+        self.n = n
+        interior = np.arange(1, n - 1)
+        self.x_start = np.concatenate([[0], DIM + 2 * DIM * (np.arange(1, n) - 1)])
+        self.f_start = DIM + 2 * DIM * (interior - 1) + DIM
+        self.size = DIM * n + DIM * (n - 2)
+
+    def x_columns(self, samples):
+        return self.x_start[np.asarray(samples)][:, None] + np.arange(DIM)
+
+    def f_columns(self, samples):
+        return self.f_start[np.asarray(samples) - 1][:, None] + np.arange(DIM)
+
+    def split(self, vector):
+        x = vector[self.x_columns(np.arange(self.n))]
+        f = np.zeros((self.n, DIM))
+        f[1:-1] = vector[self.f_columns(np.arange(1, self.n - 1))]
+        return x, f
+
+    def join(self, x, f):
+        out = np.zeros(self.size)
+        out[self.x_columns(np.arange(self.n))] = x
+        out[self.f_columns(np.arange(1, self.n - 1))] = f[1:-1]
+        return out
+
+
+def _rows(count, width):
+    return np.repeat(np.arange(count), width)
+
+
+def linear_constraints(problem, layout):
+    """Equalities ``A S = b``: scaled dynamics, positions, velocities (all linear)."""
+    n, h = problem.samples, problem.step
+    g = np.asarray(problem.gravity, dtype=float)
+    blocks, rhs = [], []
+    interior = np.arange(1, n - 1)
+    k = len(interior)
+    if k:
+        # x_{i+1} - 2 x_i + x_{i-1} - phi_i = h^2 g, one row per interior sample and axis
+        row = np.arange(DIM * k).reshape(k, DIM)
+        entries = []
+        for offset, coefficient in ((-1, 1.0), (0, -2.0), (1, 1.0)):
+            entries.append((row, layout.x_columns(interior + offset), coefficient))
+        entries.append((row, layout.f_columns(interior), -1.0))
+        rows = np.concatenate([e[0].ravel() for e in entries])
+        cols = np.concatenate([e[1].ravel() for e in entries])
+        data = np.concatenate([np.full(e[0].size, e[2]) for e in entries])
+        blocks.append(sp.csr_matrix((data, (rows, cols)), shape=(DIM * k, layout.size)))
+        rhs.append(np.tile(h * h * g, k))
+    for t, value in problem.positions:
+        i = problem.index(t)
+        cols = layout.x_columns([i])[0]
+        blocks.append(
+            sp.csr_matrix((np.ones(DIM), (np.arange(DIM), cols)), shape=(DIM, layout.size))
+        )
+        rhs.append(np.asarray(value, dtype=float))
+    for t, value in problem.velocities:
+        i = max(problem.index(t), 1)
+        cols = np.concatenate([layout.x_columns([i])[0], layout.x_columns([i - 1])[0]])
+        data = np.concatenate([np.ones(DIM), -np.ones(DIM)])
+        blocks.append(
+            sp.csr_matrix((data, (np.tile(np.arange(DIM), 2), cols)), shape=(DIM, layout.size))
+        )
+        rhs.append(h * np.asarray(value, dtype=float))
+    if not blocks:
+        return sp.csr_matrix((0, layout.size)), np.zeros(0)
+    return sp.vstack(blocks, format="csr"), np.concatenate(rhs)
+
+
+def inequalities(problem, layout, x):
+    """Values ``c (q,)`` and Jacobian ``(q, size)`` of the inequalities ``c >= 0`` at ``x``."""
+    n = problem.samples
+    values, jacobians = [], []
+    columns = layout.x_columns(np.arange(n))
+    rows = np.repeat(np.arange(n), DIM)
+
+    def block(value, gradient):
+        values.append(value)
+        jacobians.append(
+            sp.csr_matrix((gradient.ravel(), (rows, columns.ravel())), shape=(n, layout.size))
+        )
+
+    for point, normal in problem.planes:
+        block((x - point) @ normal, np.tile(normal, (n, 1)))
+    for center, radius in problem.spheres:
+        offset = x - center
+        distance = np.linalg.norm(offset, axis=1)
+        safe = np.where(distance > 0, distance, 1.0)
+        block(distance - radius, offset / safe[:, None])
+    for implicit, margin in problem.meshes:
+        value, gradient = implicit.implicit(x)
+        block(value - margin, gradient)
+    if not values:
+        return np.zeros(0), sp.csr_matrix((0, layout.size))
+    return np.concatenate(values), sp.vstack(jacobians, format="csr")
+
+
+def straight_start(problem):
+    """``x (n, 3)``: the straight line through the position constraints in time order."""
+    times = np.linspace(problem.start, problem.end, problem.samples)
+    if not problem.positions:
+        return np.zeros((problem.samples, DIM))
+    known = sorted((problem.index(t), np.asarray(v, dtype=float)) for t, v in problem.positions)
+    at = np.array([times[i] for i, _ in known])
+    values = np.array([v for _, v in known])
+    return np.stack([np.interp(times, at, values[:, d]) for d in range(DIM)], axis=1)
+
+
+def detour_starts(problem):
+    """Starting paths for obstacle problems: the straight line, and detours around it.
+
+    The detours add ``A sin(pi s)`` (s from 0 to 1 over the time span) to the straight
+    line, with ``A`` twice the largest obstacle size, along the two directions across
+    the line (in the horizontal plane first, then up, against gravity). The straight
+    line itself is a start only where it clears the obstacles: through them, SQP
+    cannot tell which way out is better (IPOPT fails there too).
+    """
+    line = straight_start(problem)
+    chord = line[-1] - line[0]
+    up = -np.asarray(problem.gravity, dtype=float)
+    up = up / np.linalg.norm(up) if np.linalg.norm(up) > 0 else np.array([0.0, 0.0, 1.0])
+    along = chord / np.linalg.norm(chord) if np.linalg.norm(chord) > 0 else np.cross(up, [1, 0, 0])
+    side = np.cross(up, along)
+    if np.linalg.norm(side) < 1e-9:
+        side = np.cross(along, [1.0, 0.0, 0.0] if abs(along[0]) < 0.9 else [0.0, 1.0, 0.0])
+    side /= np.linalg.norm(side)
+    over = np.cross(along, side)
+    sizes = [r for _, r in problem.spheres] + [m.scale for m, _ in problem.meshes]
+    amplitude = 2.0 * max(sizes, default=0.0)
+    bump = np.sin(np.linspace(0.0, np.pi, problem.samples))[:, None]
+    detours = [line + amplitude * bump * d for d in (side, -side, over)]
+    values, _ = inequalities(problem, Layout(problem.samples), line)
+    clear = values.size == 0 or values.min() >= 0
+    return [line, *detours] if clear or amplitude == 0 else detours
+
+
+def solve_best(problem, max_iterations=50):
+    """The best feasible trajectory from ``detour_starts``; ``solve`` from each."""
+    best = None
+    for start in detour_starts(problem):
+        trajectory = solve(problem, start=start, max_iterations=max_iterations)
+        feasible = trajectory.constraint_violation <= 1e-8
+        if feasible and (best is None or trajectory.objective < best.objective):
+            best = trajectory
+    return best if best is not None else trajectory
+
+
+def solve(problem, start=None, max_iterations=50, tolerance=1e-10):
+    """Minimize the force used; returns a ``Trajectory``.
+
+    ``start`` is the starting path ``x (n, 3)`` (default: the straight line through the
+    position constraints). The obstacle problems are not convex: the path found
+    depends on the start.
+    """
+    began = time.perf_counter()
+    n, h = problem.samples, problem.step
+    if n < 3:
+        raise ValueError("a trajectory needs at least 3 samples")
+    layout = Layout(n)
+    a_eq, b_eq = linear_constraints(problem, layout)
+    hessian = sp.diags(np.where(_is_force(layout), 2.0, 0.0), format="csr")
+    x = straight_start(problem) if start is None else np.asarray(start, dtype=float)
+    vector = layout.join(x, np.zeros((n, DIM)))
+    setup = time.perf_counter() - began
+    history = [x.copy()]
+    iterations = 0
+    active = np.zeros(0, dtype=np.int64)
+    while iterations < max_iterations:
+        iterations += 1
+        c_in, a_in = inequalities(problem, layout, x)
+        gradient = hessian @ vector
+        c_eq = a_eq @ vector - b_eq
+        step, active = _active_set_qp(hessian, gradient, a_eq, c_eq, a_in, c_in, active)
+        vector = vector + step
+        x = layout.split(vector)[0]
+        history.append(x.copy())
+        if np.abs(step).max(initial=0.0) <= tolerance * max(1.0, np.abs(vector).max()):
+            break
+        if c_in.size == 0 or _linear(problem):
+            break
+    x, phi = layout.split(vector)
+    m, g = problem.mass, np.asarray(problem.gravity, dtype=float)
+    f = m * phi / (h * h)
+    c_in, _ = inequalities(problem, layout, x)
+    c_eq = a_eq @ vector - b_eq
+    acceleration = (x[2:] - 2 * x[1:-1] + x[:-2]) / (h * h)
+    dynamics = np.abs(m * acceleration - f[1:-1] - m * g).max(initial=0.0)
+    rows = 3 * (n - 2)
+    violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)
+    return Trajectory(
+        t=np.linspace(problem.start, problem.end, n),
+        x=x,
+        f=f,
+        objective=float(h * np.sum(f**2)),
+        dynamics_violation=float(dynamics),
+        constraint_violation=float(violation),
+        iterations=iterations,
+        seconds=time.perf_counter() - began,
+        setup_seconds=setup,
+        history=history,
+    )
+
+
+def _linear(problem):
+    return not problem.spheres and not problem.meshes
+
+
+def _is_force(layout):
+    mask = np.zeros(layout.size, dtype=bool)
+    mask[layout.f_columns(np.arange(1, layout.n - 1)).ravel()] = True
+    return mask
+
+
+def _active_set_qp(hessian, gradient, a_eq, c_eq, a_in, c_in, active, max_changes=100):
+    """Step of ``min g^T d + d^T H d / 2`` s.t. ``c_eq + A_eq d = 0``, ``c_in + A_in d >= 0``.
+
+    A primal-dual active set: solve with the active inequalities as equalities, then
+    drop every active one whose multiplier is negative and add every inactive one the
+    step would violate, until the set stays the same (or repeats); each change costs
+    one banded KKT solve.
+    """
+    active = np.union1d(active[active < c_in.size], np.flatnonzero(c_in < 0))
+    seen = set()
+    scale = max(1.0, np.abs(c_in).max(initial=0.0))
+    for _ in range(max_changes):
+        jacobian = sp.vstack([a_eq, a_in[active]], format="csr")
+        values = np.concatenate([c_eq, c_in[active]])
+        kkt = solve_kkt(hessian, gradient, jacobian, values, regularization=0)
+        multipliers = kkt.multipliers[c_eq.size :]
+        predicted = c_in + a_in @ kkt.step
+        violated = np.setdiff1d(np.flatnonzero(predicted < -1e-9 * scale), active)
+        limit = 1e-9 * max(1.0, np.abs(multipliers).max(initial=0.0))
+        kept = active[multipliers >= -limit]
+        changed = np.union1d(kept, violated)
+        key = changed.tobytes()
+        if np.array_equal(changed, active) or key in seen:
+            return kkt.step, changed
+        seen.add(key)
+        active = changed
+    return kkt.step, active

@@ -1,0 +1,199 @@
+"""Spacetime rest-to-rest flights: this module against dense SQP and IPOPT.
+
+    python scripts/bench_spacetime.py [--sizes 50 200 1000 5000 20000 100000] [--budget 60]
+
+m = 1, g = (0, 0, -9.81), from (0, 0, 0) to (1, 0, 0) in one second, at rest at both
+ends. The exact discrete optimum is known in closed form: the x samples are a cubic in
+the sample index (the fourth differences vanish) and the path stays at z = 0, so
+``R = h sum a_i^2 + h (n - 2) g^2``. Rows: seconds (setup, and end to end) and the
+objective's relative error, for this module, ``scipy.optimize.minimize(method="SLSQP")``
+and nlopt LD_SLSQP (each until a run exceeds ``--budget`` seconds) and CasADi + IPOPT
+where it is installed (``pip install casadi``, optional).
+"""
+
+import argparse
+import time
+
+import numpy as np
+
+from assembly.spacetime import Particle, solve
+
+G = np.array([0.0, 0.0, -9.81])
+
+
+def problem(n):
+    return Particle(
+        samples=n,
+        gravity=tuple(G),
+        positions=[(0.0, (0, 0, 0)), (1.0, (1, 0, 0))],
+        velocities=[(0.0, (0, 0, 0)), (1.0, (0, 0, 0))],
+    )
+
+
+def exact(n):
+    h = 1.0 / (n - 1)
+    i = np.arange(n, dtype=float)
+    # x_i = c0 + c1 i + c2 i^2 + c3 i^3 with x_0 = 0, x_1 = x_0, x_{n-1} = 1, x_{n-1} = x_{n-2}
+    basis = lambda k: np.array([1.0, k, k * k, k**3])  # noqa: E731
+    rows = np.array([basis(0), basis(1) - basis(0), basis(n - 1), basis(n - 1) - basis(n - 2)])
+    c = np.linalg.solve(rows, [0.0, 0.0, 1.0, 0.0])
+    x = np.stack([basis(k) for k in i]) @ c
+    a = (x[2:] - 2 * x[1:-1] + x[:-2]) / h**2
+    return h * np.sum(a**2) + h * (n - 2) * float(G @ G)
+
+
+def dense_pieces(n):
+    """Objective, equality constraints and their Jacobians over ``(x (3n), f (3(n-2)))``."""
+    h = 1.0 / (n - 1)
+    size = 3 * n + 3 * (n - 2)
+    rows = []
+    for i in range(1, n - 1):
+        block = np.zeros((3, size))
+        for offset, c in ((-1, 1.0), (0, -2.0), (1, 1.0)):
+            block[:, 3 * (i + offset) : 3 * (i + offset) + 3] = c / h**2 * np.eye(3)
+        block[:, 3 * n + 3 * (i - 1) : 3 * n + 3 * i] = -np.eye(3)
+        rows.append(block)
+    rhs = list(np.tile(G, n - 2))
+    for k, value in ((0, 0.0), (n - 1, 1.0)):
+        block = np.zeros((3, size))
+        block[:, 3 * k : 3 * k + 3] = np.eye(3)
+        rows.append(block)
+        rhs += [value, 0.0, 0.0]
+    for k in (1, n - 1):
+        block = np.zeros((3, size))
+        block[:, 3 * k : 3 * k + 3] = np.eye(3) / h
+        block[:, 3 * (k - 1) : 3 * k] = -np.eye(3) / h
+        rows.append(block)
+        rhs += [0.0, 0.0, 0.0]
+    a, b = np.vstack(rows), np.array(rhs)
+    forces = slice(3 * n, size)
+
+    def objective(s):
+        return h * float(s[forces] @ s[forces])
+
+    def gradient(s):
+        g = np.zeros(size)
+        g[forces] = 2 * h * s[forces]
+        return g
+
+    start = np.zeros(size)
+    start[0 : 3 * n : 3] = np.linspace(0, 1, n)
+    return objective, gradient, a, b, start
+
+
+def run_scipy(n, budget):
+    from scipy.optimize import minimize
+
+    objective, gradient, a, b, start = dense_pieces(n)
+    began = time.perf_counter()
+
+    def stop(_):
+        if time.perf_counter() - began > budget:
+            raise StopIteration
+
+    out = minimize(
+        objective,
+        start,
+        jac=gradient,
+        method="SLSQP",
+        callback=stop,
+        constraints=[{"type": "eq", "fun": lambda s: a @ s - b, "jac": lambda s: a}],
+        options={"maxiter": 1000, "ftol": 1e-14},
+    )
+    return 0.0, time.perf_counter() - began, objective(out.x)
+
+
+def run_nlopt(n, budget):
+    import nlopt
+
+    objective, gradient, a, b, start = dense_pieces(n)
+    began = time.perf_counter()
+    opt = nlopt.opt(nlopt.LD_SLSQP, len(start))
+
+    def f(s, grad):
+        if grad.size:
+            grad[:] = gradient(s)
+        return objective(s)
+
+    def constraint(result, s, grad):
+        result[:] = a @ s - b
+        if grad.size:
+            grad[:] = a
+
+    opt.set_min_objective(f)
+    opt.add_equality_mconstraint(constraint, np.full(len(b), 1e-10))
+    opt.set_ftol_rel(1e-14)
+    opt.set_maxtime(budget)
+    try:
+        s = opt.optimize(start)
+    except Exception:  # nlopt's own failure codes
+        s = start
+    return 0.0, time.perf_counter() - began, objective(s)
+
+
+def run_casadi(n, budget):
+    import casadi
+
+    began = time.perf_counter()
+    h = 1.0 / (n - 1)
+    opti = casadi.Opti()
+    x = opti.variable(3, n)
+    f = opti.variable(3, n - 2)
+    acceleration = (x[:, 2:] - 2 * x[:, 1:-1] + x[:, :-2]) / h**2
+    opti.subject_to(acceleration - f - casadi.repmat(casadi.DM(G), 1, n - 2) == 0)
+    opti.subject_to(x[:, 0] == 0)
+    opti.subject_to(x[:, -1] == casadi.DM([1, 0, 0]))
+    opti.subject_to(x[:, 1] - x[:, 0] == 0)
+    opti.subject_to(x[:, -1] - x[:, -2] == 0)
+    opti.minimize(h * casadi.sumsqr(f))
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_cpu_time": budget})
+    setup = time.perf_counter() - began
+    solution = opti.solve()
+    return setup, time.perf_counter() - began, float(solution.value(h * casadi.sumsqr(f)))
+
+
+def run_project(n, budget):
+    began = time.perf_counter()
+    trajectory = solve(problem(n))
+    return trajectory.setup_seconds, time.perf_counter() - began, trajectory.objective
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--sizes", type=int, nargs="+", default=[50, 200, 1000, 5000, 20000, 100000]
+    )
+    parser.add_argument("--budget", type=float, default=60.0)
+    args = parser.parse_args()
+    methods = [
+        ("project sqp", run_project),
+        ("scipy SLSQP", run_scipy),
+        ("nlopt LD_SLSQP", run_nlopt),
+    ]
+    try:
+        import casadi  # noqa: F401
+
+        methods.append(("casadi ipopt", run_casadi))
+    except ImportError:
+        print("casadi is not installed: no IPOPT rows")
+    header = ("n", "method", "setup s", "total s", "objective", "rel error")
+    print("{:>7s} {:16s} {:>8s} {:>9s} {:>14s} {:>10s}".format(*header))
+    slow = set()
+    for n in args.sizes:
+        reference = exact(n)
+        for name, run in methods:
+            if name in slow:
+                print(f"{n:7d} {name:16s} {'skipped: slower than the budget before':>44s}")
+                continue
+            setup, total, objective = run(n, args.budget)
+            error = abs(objective - reference) / reference
+            print(
+                f"{n:7d} {name:16s} {setup:8.3f} {total:9.3f} {objective:14.8f} {error:10.1e}",
+                flush=True,
+            )
+            if total > args.budget:
+                slow.add(name)
+
+
+if __name__ == "__main__":
+    main()
