@@ -2,6 +2,8 @@
 
     python scripts/bench_fit.py [--seeds 50] [--meshes fandisk.obj bunny.ply ...]
 
+(``--seeds 0`` runs part one only.)
+
 Part one: for 1,000, 10,000 and 100,000 points sampled from the part moved by a
 10 degree motion, with Gaussian noise of 0.1% of the diagonal, the rotation error
 (degrees), translation error, RMS distance to the true surface and seconds of this
@@ -130,6 +132,8 @@ def main():
                     f"{seconds:8.3f}",
                     flush=True,
                 )
+    if not args.seeds:
+        return
     print(f"\npart two: share of {args.seeds} seeds in the right pose (rotation error < 1 degree)")
     print(
         f"{'mesh':16s} {'degrees':>7s} "
