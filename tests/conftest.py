@@ -1,5 +1,11 @@
 import gc
 
+from hypothesis import settings
+
+# The same examples on every run: a failure seen once can be seen again.
+settings.register_profile("repeatable", derandomize=True, print_blob=True)
+settings.load_profile("repeatable")
+
 
 def pytest_unconfigure(config):
     """Free cached libigl trees before the interpreter tears its modules down."""
