@@ -76,24 +76,27 @@ class Particle:
 
 
 class Layout:
-    """Column of each unknown in the time-ordered vector ``x_0, x_1, f_1, ..., x_{n-1}``."""
+    """Column of each unknown in the time-ordered vector ``x_0, x_1, f_1, ..., x_{n-1}``.
 
-    def __init__(self, n):
-        self.n = n
+    ``dim`` numbers per sample: 3 for the particle, 1 for one axis of it.
+    """
+
+    def __init__(self, n, dim=DIM):
+        self.n, self.dim = n, dim
         interior = np.arange(1, n - 1)
-        self.x_start = np.concatenate([[0], DIM + 2 * DIM * (np.arange(1, n) - 1)])
-        self.f_start = DIM + 2 * DIM * (interior - 1) + DIM
-        self.size = DIM * n + DIM * (n - 2)
+        self.x_start = np.concatenate([[0], dim + 2 * dim * (np.arange(1, n) - 1)])
+        self.f_start = dim + 2 * dim * (interior - 1) + dim
+        self.size = dim * n + dim * (n - 2)
 
     def x_columns(self, samples):
-        return self.x_start[np.asarray(samples)][:, None] + np.arange(DIM)
+        return self.x_start[np.asarray(samples)][:, None] + np.arange(self.dim)
 
     def f_columns(self, samples):
-        return self.f_start[np.asarray(samples) - 1][:, None] + np.arange(DIM)
+        return self.f_start[np.asarray(samples) - 1][:, None] + np.arange(self.dim)
 
     def split(self, vector):
         x = vector[self.x_columns(np.arange(self.n))]
-        f = np.zeros((self.n, DIM))
+        f = np.zeros((self.n, self.dim))
         f[1:-1] = vector[self.f_columns(np.arange(1, self.n - 1))]
         return x, f
 
@@ -109,41 +112,47 @@ def _rows(count, width):
 
 
 def linear_constraints(problem, layout):
-    """Equalities ``A S = b``: scaled dynamics, positions, velocities (all linear)."""
-    n, h = problem.samples, problem.step
+    """Equalities ``A S = b``: scaled dynamics, positions, velocities (all linear).
+
+    With ``layout.dim`` 3 the right-hand side is ``(rows,)``; with 1 (one axis, the
+    same matrix for each) it is ``(rows, 3)``, a column per axis.
+    """
+    n, h, d = problem.samples, problem.step, layout.dim
     g = np.asarray(problem.gravity, dtype=float)
     blocks, rhs = [], []
     interior = np.arange(1, n - 1)
     k = len(interior)
+
+    def values(vectors):
+        vectors = np.atleast_2d(vectors)
+        return vectors.reshape(-1) if d == DIM else vectors
+
     if k:
         # x_{i+1} - 2 x_i + x_{i-1} - phi_i = h^2 g, one row per interior sample and axis
-        row = np.arange(DIM * k).reshape(k, DIM)
-        entries = []
-        for offset, coefficient in ((-1, 1.0), (0, -2.0), (1, 1.0)):
-            entries.append((row, layout.x_columns(interior + offset), coefficient))
+        row = np.arange(d * k).reshape(k, d)
+        entries = [
+            (row, layout.x_columns(interior + o), c) for o, c in ((-1, 1.0), (0, -2.0), (1, 1.0))
+        ]
         entries.append((row, layout.f_columns(interior), -1.0))
         rows = np.concatenate([e[0].ravel() for e in entries])
         cols = np.concatenate([e[1].ravel() for e in entries])
         data = np.concatenate([np.full(e[0].size, e[2]) for e in entries])
-        blocks.append(sp.csr_matrix((data, (rows, cols)), shape=(DIM * k, layout.size)))
-        rhs.append(np.tile(h * h * g, k))
+        blocks.append(sp.csr_matrix((data, (rows, cols)), shape=(d * k, layout.size)))
+        rhs.append(values(np.tile(h * h * g, (k, 1))))
     for t, value in problem.positions:
-        i = problem.index(t)
-        cols = layout.x_columns([i])[0]
-        blocks.append(
-            sp.csr_matrix((np.ones(DIM), (np.arange(DIM), cols)), shape=(DIM, layout.size))
-        )
-        rhs.append(np.asarray(value, dtype=float))
+        cols = layout.x_columns([problem.index(t)])[0]
+        blocks.append(sp.csr_matrix((np.ones(d), (np.arange(d), cols)), shape=(d, layout.size)))
+        rhs.append(values(np.asarray(value, dtype=float)))
     for t, value in problem.velocities:
         i = max(problem.index(t), 1)
         cols = np.concatenate([layout.x_columns([i])[0], layout.x_columns([i - 1])[0]])
-        data = np.concatenate([np.ones(DIM), -np.ones(DIM)])
+        data = np.concatenate([np.ones(d), -np.ones(d)])
         blocks.append(
-            sp.csr_matrix((data, (np.tile(np.arange(DIM), 2), cols)), shape=(DIM, layout.size))
+            sp.csr_matrix((data, (np.tile(np.arange(d), 2), cols)), shape=(d, layout.size))
         )
-        rhs.append(h * np.asarray(value, dtype=float))
+        rhs.append(values(h * np.asarray(value, dtype=float)))
     if not blocks:
-        return sp.csr_matrix((0, layout.size)), np.zeros(0)
+        return sp.csr_matrix((0, layout.size)), np.zeros((0,) if d == DIM else (0, DIM))
     return sp.vstack(blocks, format="csr"), np.concatenate(rhs)
 
 
@@ -225,6 +234,24 @@ def solve_best(problem, max_iterations=50):
     return best if best is not None else trajectory
 
 
+def _solve_by_axis(problem):
+    """The equality-only problem, whose three axes share one KKT matrix: ``x, phi (n, 3)``.
+
+    One factorization of the one-axis system serves the three right-hand sides, a
+    third of the size of the coupled system.
+    """
+    layout = Layout(problem.samples, dim=1)
+    a_eq, b_eq = linear_constraints(problem, layout)
+    hessian = sp.diags(np.where(_is_force(layout), 2.0, 0.0), format="csr")
+    kkt = solve_kkt(hessian, np.zeros((layout.size, DIM)), a_eq, -b_eq, regularization=0)
+    x = kkt.step[layout.x_columns(np.arange(layout.n))[:, 0]]
+    phi = np.zeros_like(x)
+    phi[1:-1] = kkt.step[layout.f_columns(np.arange(1, layout.n - 1))[:, 0]]
+    residual = a_eq @ kkt.step - b_eq
+    violation = np.abs(residual[layout.n - 2 :]).max(initial=0.0)  # after the dynamics rows
+    return x, phi, float(violation)
+
+
 def solve(problem, start=None, max_iterations=50, tolerance=1e-10):
     """Minimize the force used; returns a ``Trajectory``.
 
@@ -233,9 +260,12 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10):
     depends on the start.
     """
     began = time.perf_counter()
-    n, h = problem.samples, problem.step
+    n = problem.samples
     if n < 3:
         raise ValueError("a trajectory needs at least 3 samples")
+    if not (problem.planes or problem.spheres or problem.meshes):
+        x, phi, violation = _solve_by_axis(problem)
+        return _trajectory(problem, x, phi, violation, 1, began, 0.0, [x])
     layout = Layout(n)
     a_eq, b_eq = linear_constraints(problem, layout)
     hessian = sp.diags(np.where(_is_force(layout), 2.0, 0.0), format="csr")
@@ -256,19 +286,25 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10):
         history.append(x.copy())
         if np.abs(step).max(initial=0.0) <= tolerance * max(1.0, np.abs(vector).max()):
             break
-        if c_in.size == 0 or _linear(problem):
+        if _linear(problem):
             break
     x, phi = layout.split(vector)
-    m, g = problem.mass, np.asarray(problem.gravity, dtype=float)
-    f = m * phi / (h * h)
     c_in, _ = inequalities(problem, layout, x)
     c_eq = a_eq @ vector - b_eq
-    acceleration = (x[2:] - 2 * x[1:-1] + x[:-2]) / (h * h)
-    dynamics = np.abs(m * acceleration - f[1:-1] - m * g).max(initial=0.0)
     rows = 3 * (n - 2)
     violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)
+    return _trajectory(problem, x, phi, violation, iterations, began, setup, history)
+
+
+def _trajectory(problem, x, phi, violation, iterations, began, setup, history):
+    """The ``Trajectory`` of positions and scaled forces: forces, objective, dynamics check."""
+    h, m = problem.step, problem.mass
+    g = np.asarray(problem.gravity, dtype=float)
+    f = m * phi / (h * h)
+    acceleration = (x[2:] - 2 * x[1:-1] + x[:-2]) / (h * h)
+    dynamics = np.abs(m * acceleration - f[1:-1] - m * g).max(initial=0.0)
     return Trajectory(
-        t=np.linspace(problem.start, problem.end, n),
+        t=np.linspace(problem.start, problem.end, problem.samples),
         x=x,
         f=f,
         objective=float(h * np.sum(f**2)),

@@ -39,9 +39,9 @@ def solve_kkt(hessian, gradient, jacobian, values, regularization=1e-10, refinem
     Parameters
     ----------
     hessian : (n, n) sparse, symmetric positive semi-definite
-    gradient : (n,)
+    gradient : (n,), or (n, k) for k problems that share the matrices
     jacobian : (m, n) sparse
-    values : (m,)
+    values : (m,), or (m, k)
     regularization : relative size of the quasi-definite regularization; with 0 the
         exact KKT matrix is factored with partial pivoting first (accurate however
         ill-conditioned, as for long spacetime problems), and regularized only where
@@ -55,7 +55,7 @@ def solve_kkt(hessian, gradient, jacobian, values, regularization=1e-10, refinem
     hessian = sp.csr_matrix(hessian)
     jacobian = sp.csr_matrix(jacobian)
     exact = sp.bmat([[hessian, jacobian.T], [jacobian, None]], format="csc")
-    rhs = np.concatenate([-gradient, -values])
+    rhs = np.concatenate([-np.asarray(gradient, dtype=float), -np.asarray(values, dtype=float)])
     if regularization == 0:
         try:
             factor = spla.splu(exact, permc_spec="COLAMD")
