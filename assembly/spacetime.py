@@ -235,21 +235,26 @@ def solve_best(problem, max_iterations=50):
 
 
 def _solve_by_axis(problem):
-    """The equality-only problem, whose three axes share one KKT matrix: ``x, phi (n, 3)``.
+    """The equality-only problem, whose three axes share one KKT matrix.
 
-    One factorization of the one-axis system serves the three right-hand sides, a
-    third of the size of the coupled system.
+    Returns ``x (n, 3)``, ``phi (n, 3)``, the largest constraint violation and the
+    seconds spent building the system.
+
+    One factorization of the one-axis system, a third of the size of the coupled one,
+    serves the three right-hand sides.
     """
+    began = time.perf_counter()
     layout = Layout(problem.samples, dim=1)
     a_eq, b_eq = linear_constraints(problem, layout)
     hessian = sp.diags(np.where(_is_force(layout), 2.0, 0.0), format="csr")
+    setup = time.perf_counter() - began
     kkt = solve_kkt(hessian, np.zeros((layout.size, DIM)), a_eq, -b_eq, regularization=0)
     x = kkt.step[layout.x_columns(np.arange(layout.n))[:, 0]]
     phi = np.zeros_like(x)
     phi[1:-1] = kkt.step[layout.f_columns(np.arange(1, layout.n - 1))[:, 0]]
     residual = a_eq @ kkt.step - b_eq
     violation = np.abs(residual[layout.n - 2 :]).max(initial=0.0)  # after the dynamics rows
-    return x, phi, float(violation)
+    return x, phi, float(violation), setup
 
 
 def solve(problem, start=None, max_iterations=50, tolerance=1e-10):
@@ -264,8 +269,8 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10):
     if n < 3:
         raise ValueError("a trajectory needs at least 3 samples")
     if not (problem.planes or problem.spheres or problem.meshes):
-        x, phi, violation = _solve_by_axis(problem)
-        return _trajectory(problem, x, phi, violation, 1, began, 0.0, [x])
+        x, phi, violation, setup = _solve_by_axis(problem)
+        return _trajectory(problem, x, phi, violation, 1, began, setup, [x])
     layout = Layout(n)
     a_eq, b_eq = linear_constraints(problem, layout)
     hessian = sp.diags(np.where(_is_force(layout), 2.0, 0.0), format="csr")

@@ -2,7 +2,7 @@
 
     python scripts/bench_fit.py [--seeds 50] [--meshes fandisk.obj bunny.ply ...]
 
-(``--seeds 0`` runs part one only.)
+(``--seeds 0`` runs part one only, ``--sizes`` with no sizes part two only.)
 
 Part one: for 1,000, 10,000 and 100,000 points sampled from the part moved by a
 10 degree motion, with Gaussian noise of 0.1% of the diagonal, the rotation error
@@ -105,7 +105,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=50)
     parser.add_argument("--meshes", nargs="+", default=MESHES)
-    parser.add_argument("--sizes", type=int, nargs="+", default=[1_000, 10_000, 100_000])
+    parser.add_argument("--sizes", type=int, nargs="*", default=[1_000, 10_000, 100_000])
     args = parser.parse_args()
     print("part one: 10 degree motion, noise 0.1% of the diagonal")
     print(
@@ -117,6 +117,8 @@ def main():
         target = load_mesh(REAL / name)
         implicit = MeshImplicit(target)
         peers[name] = Peers(target, implicit)
+    for name in args.meshes if args.sizes else []:
+        target, implicit = peers[name].target, peers[name].implicit
         for count in args.sizes:
             rng = np.random.default_rng(count)
             truth = motion(rng, 10.0, target.scale)
