@@ -364,6 +364,14 @@ def command_demo(args):
     return command_run(args, render_default=True, animate_default=True)
 
 
+def _outputs(command, picture, animation):
+    """The options every solving command shares: output folder, pictures, JSON report."""
+    command.add_argument("-o", "--output", default="out")
+    command.add_argument("--render", action="store_true", help=f"also write {picture}")
+    command.add_argument("--animate", action="store_true", help=f"also write {animation}")
+    command.add_argument("--json", action="store_true", help="print the report as JSON")
+
+
 def parser():
     top = argparse.ArgumentParser(prog="assemble", description="Place rigid parts by constraints.")
     top.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -374,27 +382,18 @@ def parser():
         p.add_argument("spec", type=Path)
         p.add_argument("--method", help=f"one of {', '.join(method_names())}")
         p.add_argument("--snap", type=float, help="mate nearby opposed ports within this distance")
-    run.add_argument("-o", "--output", default="out")
-    run.add_argument("--render", action="store_true", help="also write assembly.png")
-    run.add_argument("--animate", action="store_true", help="also write assembly.gif")
-    run.add_argument("--json", action="store_true", help="print the report as JSON")
+    _outputs(run, "assembly.png", "assembly.gif")
     fit = sub.add_parser("fit", help="fit a part mesh onto a target mesh")
     fit.add_argument("part", type=Path)
     fit.add_argument("target", type=Path)
-    fit.add_argument("-o", "--output", default="out")
+    _outputs(fit, "fit.png", "fit.gif")
     fit.add_argument("--method", default="newton")
     fit.add_argument("--samples", type=int, default=10_000)
     fit.add_argument("--loss", choices=["huber", "cauchy", "none"], default="huber")
     fit.add_argument("--trim", type=float, default=0.0, help="ignore this worst fraction")
-    fit.add_argument("--render", action="store_true", help="also write fit.png")
-    fit.add_argument("--animate", action="store_true", help="also write fit.gif")
-    fit.add_argument("--json", action="store_true", help="print the report as JSON")
     spacetime = sub.add_parser("spacetime", help="least-force particle trajectory (spacetime)")
     spacetime.add_argument("spec", type=Path)
-    spacetime.add_argument("-o", "--output", default="out")
-    spacetime.add_argument("--render", action="store_true", help="also write pictures")
-    spacetime.add_argument("--animate", action="store_true", help="also write trajectory.gif")
-    spacetime.add_argument("--json", action="store_true", help="print the report as JSON")
+    _outputs(spacetime, "trajectory.png and forces.png", "trajectory.gif")
     view = sub.add_parser("view", help="show an output folder (a PNG without a display)")
     view.add_argument("folder", type=Path)
     demo = sub.add_parser("demo", help="solve and render the shipped pipe assembly")
