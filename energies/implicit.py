@@ -33,7 +33,7 @@ class MeshQuery(NamedTuple):
     value: np.ndarray  # (m,) signed distance, negative inside
     gradient: np.ndarray  # (m, 3) unit gradient of the signed distance
     closest: np.ndarray  # (m, 3) closest point on the mesh
-    face: np.ndarray  # (m,) index of the closest face
+    face: np.ndarray  # (m,) index of the closest face of the split copy the tree holds
     normal: np.ndarray  # (m, 3) outward unit normal of the closest face
 
 
