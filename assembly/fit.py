@@ -123,7 +123,7 @@ def robust_weights(distances, loss, trim, floor):
     """IRLS weights ``(K, m)`` of the distances of ``K`` poses, each scaled from its own data."""
     weights = np.ones_like(distances)
     if loss is not None:
-        scale = np.maximum(TUNING[loss] * 1.4826 * np.median(np.abs(distances), axis=1), floor)
+        scale = TUNING[loss] * robust_scale(distances, floor / TUNING[loss])
         weights = LOSSES[loss](distances**2, scale[:, None])[1]
     if trim > 0:
         cut = np.quantile(np.abs(distances), 1.0 - trim, axis=1)
@@ -209,15 +209,8 @@ class _Stage:
         return self.binding.term.implicit(self.binding.term.points @ rotation.T + translation)[0]
 
     def reweight(self, pose):
-        distances = self.distances(pose)
-        weights = np.ones(self.count)
-        if self.loss is not None:
-            scale = TUNING[self.loss] * robust_scale(distances, self.floor)
-            weights = LOSSES[self.loss](distances**2, scale)[1]
-        if self.trim > 0:
-            cut = np.quantile(np.abs(distances), 1.0 - self.trim)
-            weights = np.where(np.abs(distances) <= cut, weights, 0.0)
-        self.binding.sqrt_weight = np.sqrt(weights / self.count)[:, None]
+        weights = robust_weights(self.distances(pose)[None], self.loss, self.trim, self.floor)
+        self.binding.sqrt_weight = np.sqrt(weights[0])[:, None]
 
     def run(self, pose, method, rounds, iterations):
         """Polish a pose; returns ``(pose, iterations, path)``."""
@@ -244,12 +237,6 @@ class _Stage:
             if rotation_angle_deg(pose, previous) < 1e-4 and moved < 10 * self.floor:
                 break
         return pose, total, path
-
-    def rms(self, pose):
-        return float(np.sqrt(np.mean(self.distances(pose) ** 2)))
-
-    def trimmed_rms(self, pose):
-        return float(trimmed_rms(self.distances(pose)))
 
 
 def fit(

@@ -41,6 +41,7 @@ def robust_scale(residuals, floor):
     """A scale from the data: 1.4826 times the median absolute residual, at least ``floor``.
 
     For Gaussian noise of standard deviation ``sigma`` this is ``sigma``; outliers
-    below half of the data do not move it.
+    below half of the data do not move it. ``residuals (..., m)`` gives one scale per
+    row ``(...)``.
     """
-    return max(1.4826 * float(np.median(np.abs(residuals))), floor)
+    return np.maximum(1.4826 * np.median(np.abs(residuals), axis=-1), floor)
