@@ -16,7 +16,9 @@ would reach 1e10 at n = 100,000). Each SQP iteration solves the quadratic progra
 the constraints linearized by one sparse KKT solve per active-set change
 (``assembly.solvers.sqp.solve_kkt``); with equalities only it is exact at once.
 Unknowns are ordered by time (``x_0, x_1, phi_1, x_2, phi_2, ...``), so the KKT matrix
-is banded and a solve costs time linear in ``n``.
+is banded: the forces are condensed out (their Hessian is diagonal), each multiplier
+sits among its row's samples, and LAPACK's band LU with partial pivoting factors the
+rest in time linear in ``n`` (``assembly.solvers.banded``).
 
 The state is written per sample (``x`` then ``f``), so that a rigid part's pose and
 wrench can take the particle's place later.
@@ -248,7 +250,9 @@ def _solve_by_axis(problem):
     a_eq, b_eq = linear_constraints(problem, layout)
     hessian = sp.diags(np.where(_is_force(layout), 2.0, 0.0), format="csr")
     setup = time.perf_counter() - began
-    kkt = solve_kkt(hessian, np.zeros((layout.size, DIM)), a_eq, -b_eq, regularization=0)
+    kkt = solve_kkt(
+        hessian, np.zeros((layout.size, DIM)), a_eq, -b_eq, regularization=0, banded=True
+    )
     x = kkt.step[layout.x_columns(np.arange(layout.n))[:, 0]]
     phi = np.zeros_like(x)
     phi[1:-1] = kkt.step[layout.f_columns(np.arange(1, layout.n - 1))[:, 0]]
@@ -346,7 +350,7 @@ def _active_set_qp(hessian, gradient, a_eq, c_eq, a_in, c_in, active, max_change
     for _ in range(max_changes):
         jacobian = sp.vstack([a_eq, a_in[active]], format="csr")
         values = np.concatenate([c_eq, c_in[active]])
-        kkt = solve_kkt(hessian, gradient, jacobian, values, regularization=0)
+        kkt = solve_kkt(hessian, gradient, jacobian, values, regularization=0, banded=True)
         multipliers = kkt.multipliers[c_eq.size :]
         predicted = c_in + a_in @ kkt.step
         violated = np.setdiff1d(np.flatnonzero(predicted < -1e-9 * scale), active)

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from assembly.problem import Constraints
+from assembly.solvers.banded import BandedLU, NotBanded
 from assembly.solvers.base import Stop
 from assembly.solvers.result import Termination
 
@@ -33,7 +34,9 @@ class KKTSolution:
     multipliers: np.ndarray  # (m,), for rows of A; c >= 0 rows are active when >= 0
 
 
-def solve_kkt(hessian, gradient, jacobian, values, regularization=1e-10, refinements=3):
+def solve_kkt(
+    hessian, gradient, jacobian, values, regularization=1e-10, refinements=3, banded=False
+):
     """The step and multipliers of ``min g^T d + d^T H d / 2`` s.t. ``values + jacobian d = 0``.
 
     Parameters
@@ -43,9 +46,14 @@ def solve_kkt(hessian, gradient, jacobian, values, regularization=1e-10, refinem
     jacobian : (m, n) sparse
     values : (m,), or (m, k)
     regularization : relative size of the quasi-definite regularization; with 0 the
-        exact KKT matrix is factored with partial pivoting first (accurate however
-        ill-conditioned, as for long spacetime problems), and regularized only where
-        it is singular.
+        exact KKT matrix (with the unknowns of a positive diagonal block of ``H``
+        condensed, see ``_solve_condensed``) is factored with partial pivoting first,
+        accurate however ill-conditioned, as for long spacetime problems; it is
+        regularized only where it is singular.
+    banded : the unknowns are in an order in which ``H`` is banded and each row of
+        ``A`` touches a short run of them (a time order, say). Each multiplier is then
+        placed among its row's columns and the KKT matrix is factored as a band
+        (``BandedLU``), in time linear in ``n``.
 
     Returns
     -------
@@ -54,18 +62,15 @@ def solve_kkt(hessian, gradient, jacobian, values, regularization=1e-10, refinem
     n, m = hessian.shape[0], jacobian.shape[0]
     hessian = sp.csr_matrix(hessian)
     jacobian = sp.csr_matrix(jacobian)
-    exact = sp.bmat([[hessian, jacobian.T], [jacobian, None]], format="csc")
-    rhs = np.concatenate([-np.asarray(gradient, dtype=float), -np.asarray(values, dtype=float)])
+    gradient = np.asarray(gradient, dtype=float)
+    values = np.asarray(values, dtype=float)
     if regularization == 0:
         try:
-            factor = spla.splu(exact, permc_spec="COLAMD")
-            solution = factor.solve(rhs)
-            if np.all(np.isfinite(solution)):
-                solution = solution + factor.solve(rhs - exact @ solution)
-                return KKTSolution(solution[:n], -solution[n:])
-        except RuntimeError:  # exactly singular: redundant or under-determined
-            pass
-        regularization = 1e-10
+            return _solve_condensed(hessian, gradient, jacobian, values, banded)
+        except (RuntimeError, np.linalg.LinAlgError):  # singular: redundant or free rows
+            regularization = 1e-10
+    exact = sp.bmat([[hessian, jacobian.T], [jacobian, None]], format="csc")
+    rhs = np.concatenate([-gradient, -values])
     h_scale = max(1.0, float(np.abs(hessian.diagonal()).max(initial=0.0)))
     row_norms = np.asarray(jacobian.multiply(jacobian).sum(axis=1)).ravel()
     a_scale = max(1.0, float(row_norms.max(initial=0.0)))
@@ -74,16 +79,85 @@ def solve_kkt(hessian, gradient, jacobian, values, regularization=1e-10, refinem
         [[hessian + e1 * sp.identity(n), jacobian.T], [jacobian, -e2 * sp.identity(m)]],
         format="csc",
     )
-    factor = spla.splu(
-        regularized,
-        permc_spec="MMD_AT_PLUS_A",
-        diag_pivot_thresh=0.0,
-        options={"SymmetricMode": True},
-    )
+    factor = _factor(regularized, _band_order(jacobian) if banded else None, symmetric=True)
     solution = factor.solve(rhs)
     for _ in range(refinements):
         solution = solution + factor.solve(rhs - exact @ solution)
     return KKTSolution(solution[:n], -solution[n:])
+
+
+def _solve_condensed(hessian, gradient, jacobian, values, banded):
+    """The exact KKT solve, with the unknowns of a positive diagonal ``H`` block condensed.
+
+    An unknown ``j`` whose row of ``H`` is ``H_jj > 0`` alone (a force, in spacetime)
+    is ``d_j = -(g_j + (A^T y)_j) / H_jj``. Eliminating them leaves
+    ``[[H_rr, A_r^T], [A_r, -A_e D A_e^T]] (d_r, y) = (-g_r, -c + A_e D g_e)`` with
+    ``D = diag(1 / H_jj)``: smaller, and narrower as a band. One step of iterative
+    refinement follows where the normwise backward error is above round-off. Raises
+    ``RuntimeError`` or ``np.linalg.LinAlgError`` when the matrix is singular.
+    """
+    n = hessian.shape[0]
+    hessian = sp.csr_matrix(hessian, copy=True)
+    hessian.eliminate_zeros()
+    diagonal = hessian.diagonal()
+    condensed = (np.diff(hessian.indptr) == 1) & (diagonal > 0)
+    kept = np.flatnonzero(~condensed)
+    a_kept, a_cond = jacobian[:, kept], jacobian[:, condensed]
+    inverse = 1.0 / diagonal[condensed]
+    coupling = a_cond @ sp.diags(inverse) @ a_cond.T
+    matrix = sp.bmat([[hessian[kept][:, kept], a_kept.T], [a_kept, -coupling]], format="coo")
+    inverse = inverse if gradient.ndim == 1 else inverse[:, None]
+    g_cond = gradient[condensed]
+    rhs = np.concatenate([-gradient[kept], -values + a_cond @ (g_cond * inverse)])
+    factor = _factor(matrix, _band_order(a_kept) if banded else None, symmetric=False)
+    solution = factor.solve(rhs)
+    if not np.all(np.isfinite(solution)):
+        raise np.linalg.LinAlgError("the KKT matrix is numerically singular")
+    residual = rhs - matrix @ solution
+    largest = np.abs(matrix.data).max(initial=0.0)
+    scale = largest * np.abs(solution).max(initial=0.0) + np.abs(rhs).max(initial=0.0)
+    if np.abs(residual).max(initial=0.0) > 64 * np.finfo(float).eps * scale:
+        solution = solution + factor.solve(residual)
+    y = solution[kept.size :]
+    step = np.empty((n,) + gradient.shape[1:])
+    step[kept] = solution[: kept.size]
+    step[condensed] = -(g_cond + a_cond.T @ y) * inverse
+    return KKTSolution(step, -y)
+
+
+def _band_order(jacobian):
+    """Order of the KKT unknowns ``(d, mu)`` with each row's multiplier amid its columns.
+
+    A multiplier goes after the unknown at the middle of its row's columns.
+    """
+    n, m = jacobian.shape[1], jacobian.shape[0]
+    jacobian = sp.csr_matrix(jacobian)
+    counts = np.diff(jacobian.indptr)
+    starts = np.minimum(jacobian.indptr[:-1], max(jacobian.nnz - 1, 0))
+    middle = np.full(m, float(n))  # empty rows go last
+    if jacobian.nnz:
+        low = np.minimum.reduceat(jacobian.indices, starts)
+        high = np.maximum.reduceat(jacobian.indices, starts)
+        middle = np.where(counts > 0, (low + high) / 2.0, middle)
+    return np.argsort(np.concatenate([np.arange(n, dtype=float), middle]), kind="stable")
+
+
+def _factor(matrix, order, symmetric):
+    """A factorization with ``solve``: band LU in ``order`` where given, else SuperLU."""
+    if order is not None:
+        try:
+            return BandedLU(matrix, order)
+        except NotBanded:
+            pass
+    matrix = sp.csc_matrix(matrix)
+    if symmetric:
+        return spla.splu(
+            matrix,
+            permc_spec="MMD_AT_PLUS_A",
+            diag_pivot_thresh=0.0,
+            options={"SymmetricMode": True},
+        )
+    return spla.splu(matrix, permc_spec="COLAMD")
 
 
 def solve_qp(
