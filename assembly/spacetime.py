@@ -131,15 +131,23 @@ def linear_constraints(problem, layout):
 
     if k:
         # x_{i+1} - 2 x_i + x_{i-1} - phi_i = h^2 g, one row per interior sample and axis
-        row = np.arange(d * k).reshape(k, d)
-        entries = [
-            (row, layout.x_columns(interior + o), c) for o, c in ((-1, 1.0), (0, -2.0), (1, 1.0))
-        ]
-        entries.append((row, layout.f_columns(interior), -1.0))
-        rows = np.concatenate([e[0].ravel() for e in entries])
-        cols = np.concatenate([e[1].ravel() for e in entries])
-        data = np.concatenate([np.full(e[0].size, e[2]) for e in entries])
-        blocks.append(sp.csr_matrix((data, (rows, cols)), shape=(d * k, layout.size)))
+        # in time order x_{i-1} < x_i < phi_i < x_{i+1}: each row's columns come sorted
+        columns = np.stack(
+            [
+                layout.x_columns(interior - 1),
+                layout.x_columns(interior),
+                layout.f_columns(interior),
+                layout.x_columns(interior + 1),
+            ],
+            axis=-1,
+        )
+        data = np.broadcast_to([1.0, -2.0, -1.0, 1.0], columns.shape)
+        blocks.append(
+            sp.csr_matrix(
+                (data.ravel(), columns.ravel(), 4 * np.arange(d * k + 1)),
+                shape=(d * k, layout.size),
+            )
+        )
         rhs.append(values(np.tile(h * h * g, (k, 1))))
     for t, value in problem.positions:
         cols = layout.x_columns([problem.index(t)])[0]

@@ -31,16 +31,17 @@ class BandedLU:
         self.order = np.asarray(order)
         self.position = np.empty(size, dtype=np.int64)
         self.position[self.order] = np.arange(size)
-        rows, cols = self.position[matrix.row], self.position[matrix.col]
-        self.lower = int(max((rows - cols).max(initial=0), 0))
-        self.upper = int(max((cols - rows).max(initial=0), 0))
+        cols = self.position[matrix.col]
+        offsets = self.position[matrix.row] - cols  # i - j
+        self.lower = int(max(offsets.max(initial=0), 0))
+        self.upper = int(max(-offsets.min(initial=0), 0))
         if max(self.lower, self.upper) > MAX_BANDWIDTH:
             raise NotBanded(f"half-bandwidth {max(self.lower, self.upper)} in the given order")
         # gbtrf's storage: A[i, j] at band[lower + upper + i - j, j], with ``lower`` spare
         # rows on top for the fill that pivoting brings; bincount sums duplicates
         height = 2 * self.lower + self.upper + 1
-        flat = (self.lower + self.upper + rows - cols) + height * cols
-        band = np.bincount(flat, weights=matrix.data, minlength=height * size)
+        offsets += self.lower + self.upper + height * cols
+        band = np.bincount(offsets, weights=matrix.data, minlength=height * size)
         band = band.reshape(size, height).T  # Fortran order, as gbtrf keeps it
         self.factor, self.pivots, info = lapack.dgbtrf(
             band, self.lower, self.upper, overwrite_ab=True
