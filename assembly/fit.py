@@ -7,11 +7,12 @@ depend on the starting pose:
 1. centroids and principal axes of both surfaces give the four proper sign flips of
    the axes; with a uniform sample of rotations they make the candidate starts, each
    with the part's centroid moved onto the target's;
-2. all candidates are scored at once on a few hundred samples (one batched query),
-   the best 16 are polished together by a Levenberg-Marquardt vectorized over poses,
-   the best 4 of those are refined on 3,000 samples, and the lowest energy wins;
-3. the winner is refined on 10,000 samples, then takes two steps on all of them
-   (coarse to fine: a query costs about 2 microseconds a point).
+2. all candidates are scored at once on 100 samples (one batched query); rounds of
+   successive halving then polish the best 24 on 100 samples, the best 8 of those on
+   400 and the best 3 on 1,500, each round by a Levenberg-Marquardt vectorized over
+   poses, and the lowest trimmed RMS wins;
+3. the winner is refined on 10,000 samples, then takes one Gauss-Newton step on all
+   of them (coarse to fine: a query costs 1 to 2 microseconds a point).
 
 Outliers are handled by iteratively reweighted least squares with a robust loss of
 ``energies.losses`` (scale from the data) or by trimming the worst fraction. Where
@@ -36,14 +37,12 @@ from energies.terms import PointOnSurface
 TUNING = {"huber": 1.345, "cauchy": 2.385}  # scales, in noise deviations, of 95% efficiency
 DEFAULT_SAMPLES = 10_000
 RANDOM_ROTATIONS = 120
-SCORE_SAMPLES = 200
-POLISH_SAMPLES = 200
-POLISH_ITERATIONS = 25
-REFINE_SAMPLES = 3000
+SCORE_SAMPLES = 100
+# successive halving of the candidates: (poses kept, samples, iterations) per round
+SEARCH = ((24, 100, 10), (6, 300, 8), (3, 1000, 5))
+CONTENDING = 2.0  # after a round, only poses within this ratio of the best trimmed rms go on
 MEDIUM_SAMPLES = 10_000  # beyond these, one Gauss-Newton step on all samples
-POLISHED = 16
-FINALISTS = 4  # polished candidates refined on REFINE_SAMPLES before one is chosen
-REFINE_ITERATIONS = 8
+STEP_TOLERANCE = 1e-7  # radians, or diagonals: a polished pose moves less than this
 DISTINCT_DEG = 5.0
 EQUALLY_GOOD = 1.25  # rms ratio within which two distinct poses count as equally good
 EQUALLY_GOOD_SIZE = 5e-4  # ... or rms difference, relative to the target's diagonal
@@ -135,46 +134,60 @@ def polish_many(implicit, points, poses, iterations, loss=None, trim=0.0, floor=
     """Levenberg-Marquardt on the fit energy of ``K`` poses at once.
 
     Each pose keeps its own damping and accepts only steps that lower its own
-    (reweighted) energy; every iteration is one batched query of ``K m`` points and
-    ``K`` solves of 6x6 normal equations. The residual of a sample is the target's
-    signed distance at ``x = R p + t``, its Jacobian ``[g, (R p) x g]`` by the
-    increment convention of ``energies.rotations``.
+    (reweighted) energy; every iteration is one batched query of the points of the
+    poses still moving and a 6x6 solve for each. A pose stops once its step is below
+    ``STEP_TOLERANCE`` (radians, and the target's diagonal for the translation). The
+    residual of a sample is the target's signed distance at ``x = R p + t``, its
+    Jacobian ``[g, (R p) x g]`` by the increment convention of ``energies.rotations``.
 
     Returns ``(poses (K, 4, 4), distances (K, m), path (iterations + 1, K, 4, 4))``.
     """
     count = len(poses)
     rotations, translations = poses[:, :3, :3].copy(), poses[:, :3, 3].copy()
+    length = getattr(implicit, "scale", 1.0)
 
     def evaluate(rotations, translations):
-        offsets = np.einsum("kij,mj->kmi", rotations, points)
+        """Distances ``(k, m)``, gradients and rotated points ``(k, m, 3)``."""
+        offsets = points @ rotations.transpose(0, 2, 1)
         value, gradient = implicit.side_implicit((offsets + translations[:, None]).reshape(-1, 3))
-        value = value.reshape(count, -1)
-        gradient = gradient.reshape(count, -1, 3)
-        return value, np.concatenate([gradient, np.cross(offsets, gradient)], axis=2)
+        return value.reshape(offsets.shape[:2]), gradient.reshape(offsets.shape), offsets
 
-    distances, jacobian = evaluate(rotations, translations)
+    distances, gradients, offsets = evaluate(rotations, translations)
     weights = robust_weights(distances, loss, trim, floor)
     damping = np.full(count, 1e-4)
+    moving = np.ones(count, dtype=bool)
     path = [_matrices(rotations, translations)]
     for _ in range(iterations):
-        energy = np.sum(weights * distances**2, axis=1)
-        normal = np.einsum("kmi,km,kmj->kij", jacobian, weights, jacobian)
-        gradient = np.einsum("kmi,km,km->ki", jacobian, weights, distances)
+        index = np.flatnonzero(moving)
+        if index.size == 0:
+            path.append(path[-1])
+            continue
+        g = gradients[index]
+        j = np.concatenate([g, np.cross(offsets[index], g)], axis=2)
+        w, r = weights[index], distances[index]
+        energy = np.sum(w * r**2, axis=1)
+        normal = np.einsum("kmi,km,kmj->kij", j, w, j)
+        gradient = np.einsum("kmi,km,km->ki", j, w, r)
         diagonal = np.maximum(
             np.einsum("kii->ki", normal), 1e-12 * normal.max(axis=(1, 2))[:, None]
         )
         step = -np.linalg.solve(
-            normal + damping[:, None, None] * _diag(diagonal), gradient[..., None]
+            normal + damping[index, None, None] * _diag(diagonal), gradient[..., None]
+        )[..., 0]
+        new_rotations = exp(step[:, 3:]) @ rotations[index]
+        new_translations = translations[index] + step[:, :3]
+        new_distances, new_gradients, new_offsets = evaluate(new_rotations, new_translations)
+        better = np.sum(w * new_distances**2, axis=1) < energy
+        kept = index[better]
+        rotations[kept], translations[kept] = new_rotations[better], new_translations[better]
+        distances[kept], gradients[kept] = new_distances[better], new_gradients[better]
+        offsets[kept] = new_offsets[better]
+        damping[index] = np.where(
+            better, np.maximum(damping[index] / 3.0, 1e-12), damping[index] * 4.0
         )
-        step = step[..., 0]
-        new_rotations = exp(step[:, 3:]) @ rotations
-        new_translations = translations + step[:, :3]
-        new_distances, new_jacobian = evaluate(new_rotations, new_translations)
-        better = np.sum(weights * new_distances**2, axis=1) < energy
-        rotations[better], translations[better] = new_rotations[better], new_translations[better]
-        distances[better], jacobian[better] = new_distances[better], new_jacobian[better]
-        damping = np.where(better, np.maximum(damping / 3.0, 1e-12), damping * 4.0)
-        weights = robust_weights(distances, loss, trim, floor)
+        size = np.linalg.norm(step[:, 3:], axis=1) + np.linalg.norm(step[:, :3], axis=1) / length
+        moving[index] = size > STEP_TOLERANCE
+        weights[kept] = robust_weights(distances[kept], loss, trim, floor)
         path.append(_matrices(rotations, translations))
     return path[-1], distances, np.array(path)
 
@@ -190,6 +203,42 @@ def _matrices(rotations, translations):
     out = np.tile(np.eye(4), (len(rotations), 1, 1))
     out[:, :3, :3], out[:, :3, 3] = rotations, translations
     return out
+
+
+def coherent(points, cells=50):
+    """``points (m, 3)`` reordered cell by cell of a grid, so that neighbours follow
+    each other: the tree walks of successive queries then share their boxes."""
+    low, size = points.min(axis=0), np.ptp(points, axis=0).max() or 1.0
+    cell = np.minimum((points - low) * (cells / size), cells - 1).astype(np.int64)
+    return points[np.argsort((cell[:, 0] * cells + cell[:, 1]) * cells + cell[:, 2])]
+
+
+def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0):
+    """The best of the candidate ``poses (K, 4, 4)`` for ``points (m, 3)``, by successive halving.
+
+    All candidates are scored on ``SCORE_SAMPLES`` points; each round of ``SEARCH``
+    polishes the best of the previous round (``polish_many``) on more points, so that
+    the few poses left are told apart on many samples.
+
+    Returns ``(poses (k, 4, 4) best first, [(rms, pose)] best first, path of the best
+    [(4, 4)], iterations)``.
+    """
+    rms = score(implicit, points[:SCORE_SAMPLES], poses)
+    paths = [[pose] for pose in poses]
+    iterations = 0
+    for round_, (kept, count, steps) in enumerate(SEARCH):
+        order = np.argsort(rms)[:kept]
+        if round_:
+            order = order[rms[order] <= CONTENDING * rms[order[0]]]
+        poses, distances, segment = polish_many(
+            implicit, points[:count], poses[order], steps, loss, trim, floor
+        )
+        paths = [paths[k] + list(segment[1:, i]) for i, k in enumerate(order)]
+        rms = trimmed_rms(distances)
+        iterations += steps * len(order)
+    order = np.argsort(rms)
+    full_rms = np.sqrt(np.mean(distances**2, axis=1))
+    return poses[order], [(full_rms[k], poses[k]) for k in order], paths[order[0]], iterations
 
 
 class _Stage:
@@ -277,33 +326,18 @@ def fit(
     diagonal = float(np.linalg.norm(np.ptp(target_mesh.vertices, axis=0)))
     floor = 1e-6 * diagonal
     poses = candidate_poses(part_mesh, target_mesh, seed)
-    scores = score(implicit, points[:SCORE_SAMPLES], poses)
-    chosen = np.argsort(scores)[:POLISHED]
-    polished, distances, search = polish_many(
-        implicit, points[:POLISH_SAMPLES], poses[chosen], POLISH_ITERATIONS, loss, trim, floor
-    )
-    order = np.argsort(trimmed_rms(distances))
-    finalists = order[:FINALISTS]
-    refined, distances, more = polish_many(
-        implicit, points[:REFINE_SAMPLES], polished[finalists], REFINE_ITERATIONS, loss, trim, floor
-    )
-    ranking = np.argsort(trimmed_rms(distances))
-    full_rms = np.sqrt(np.mean(distances**2, axis=1))
-    candidates = [(full_rms[k], refined[k]) for k in ranking]
-    winner = ranking[0]
-    pose = refined[winner]
-    path = [*search[:, finalists[winner]], *more[1:, winner]]
-    iterations = POLISH_ITERATIONS * POLISHED + REFINE_ITERATIONS * FINALISTS
+    ranked, candidates, path, iterations = search(implicit, points, poses, loss, trim, floor)
+    pose = ranked[0]
     stages = [(MEDIUM_SAMPLES, 4)]
     if method == "newton":
-        stages.append((len(points), 2))
+        stages.append((len(points), 1))
     counts = {}
     for count, steps in stages:
-        if count > REFINE_SAMPLES or count == len(points):
+        if count > SEARCH[-1][1] or count == len(points):
             counts.setdefault(min(count, len(points)), steps)
     for count, steps in counts.items():
         refined, distances, more = polish_many(
-            implicit, points[:count], pose[None], steps, loss, trim, floor
+            implicit, coherent(points[:count]), pose[None], steps, loss, trim, floor
         )
         pose = refined[0]
         path += list(more[1:, 0])

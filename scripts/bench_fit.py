@@ -1,6 +1,6 @@
 """Mesh fitting against the ICP peers, on the real meshes of ../shared/real-meshes.
 
-    python scripts/bench_fit.py [--seeds 50] [--meshes fandisk.obj bunny.ply ...]
+    python scripts/bench_fit.py [--seeds 50] [--repeats 5] [--meshes fandisk.obj ...]
 
 (``--seeds 0`` runs part one only, ``--sizes`` with no sizes part two only.)
 
@@ -9,9 +9,12 @@ Part one: for 1,000, 10,000 and 100,000 points sampled from the part moved by a
 (degrees), translation error, RMS distance to the true surface and seconds of this
 project's ``fit`` and of the peers that are installed: Open3D point-to-plane and
 point-to-point ICP (target: 200,000 points with normals sampled from the target
-mesh) and ``trimesh.registration.icp`` (reflection and scale off). Part two: the
-share of seeds in which each method lands in the right pose (rotation error below
-1 degree) from random motions of 30, 60 and 90 degrees, on 2,000 points.
+mesh) and ``trimesh.registration.icp`` (reflection and scale off). Each row is the
+median over ``--repeats`` seeds (a method whose first run takes longer than
+``--budget`` seconds runs once). ``fit`` runs twice: with its default Huber loss, and
+as plain least squares (``loss=None``), which is what the ICP peers minimize. Part
+two: the share of seeds in which each method lands in the right pose (rotation error
+below 1 degree) from random motions of 30, 60 and 90 degrees, on 2,000 points.
 
 Open3D is optional (``pip install open3d``; on Debian it needs ``libusb-1.0-0``).
 """
@@ -56,7 +59,7 @@ class Peers:
     def __init__(self, target, implicit):
         self.target = target
         self.implicit = implicit
-        self.methods = [("project fit", self.project)]
+        self.methods = [("project fit", self.project), ("project least squares", self.squares)]
         if open3d is not None:
             dense, faces = trimesh.sample.sample_surface(target, 200_000, seed=0)
             cloud = open3d.geometry.PointCloud(open3d.utility.Vector3dVector(dense))
@@ -68,10 +71,13 @@ class Peers:
             ]
         self.methods.append(("trimesh icp", self.trimesh_icp))
 
-    def project(self, points):
+    def project(self, points, loss="huber"):
         start = time.perf_counter()
-        result = fit(points, self.target, implicit=self.implicit)
+        result = fit(points, self.target, implicit=self.implicit, loss=loss)
         return result.world_from_part, time.perf_counter() - start
+
+    def squares(self, points):
+        return self.project(points, loss=None)
 
     def _open3d(self, points, estimation):
         start = time.perf_counter()
@@ -106,11 +112,13 @@ def main():
     parser.add_argument("--seeds", type=int, default=50)
     parser.add_argument("--meshes", nargs="+", default=MESHES)
     parser.add_argument("--sizes", type=int, nargs="*", default=[1_000, 10_000, 100_000])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--budget", type=float, default=20.0)
     args = parser.parse_args()
-    print("part one: 10 degree motion, noise 0.1% of the diagonal")
+    print(f"part one: 10 degree motion, noise 0.1% of the diagonal, median of {args.repeats} seeds")
     print(
         f"{'mesh':16s} {'points':>7s} {'method':22s} {'rot deg':>9s} {'trans/diag':>10s} "
-        f"{'rms/diag':>9s} {'seconds':>8s}"
+        f"{'rms/diag':>9s} {'seconds':>8s} {'runs':>5s}"
     )
     peers = {}
     for name in args.meshes:
@@ -120,36 +128,48 @@ def main():
     for name in args.meshes if args.sizes else []:
         target, implicit = peers[name].target, peers[name].implicit
         for count in args.sizes:
-            rng = np.random.default_rng(count)
-            truth = motion(rng, 10.0, target.scale)
-            points = scan(target, truth, count, 0.001 * target.scale, rng)
-            for method, run in peers[name].methods:
-                pose, seconds = run(points)
-                rotation, translation = pose_error(pose, truth)
-                moved = points @ pose[:3, :3].T + pose[:3, 3]
-                rms = float(np.sqrt(np.mean(implicit.implicit(moved)[0] ** 2)))
+            rows = {method: [] for method, _ in peers[name].methods}
+            for repeat in range(args.repeats):
+                rng = np.random.default_rng(count + repeat)
+                truth = motion(rng, 10.0, target.scale)
+                points = scan(target, truth, count, 0.001 * target.scale, rng)
+                for method, run in peers[name].methods:
+                    if rows[method] and rows[method][0][3] > args.budget:
+                        continue
+                    pose, seconds = run(points)
+                    rotation, translation = pose_error(pose, truth)
+                    moved = points @ pose[:3, :3].T + pose[:3, 3]
+                    rms = float(np.sqrt(np.mean(implicit.implicit(moved)[0] ** 2)))
+                    rows[method].append((rotation, translation, rms, seconds))
+            for method, measured in rows.items():
+                rotation, translation, rms, seconds = np.median(measured, axis=0)
                 print(
                     f"{name:16s} {count:7d} {method:22s} {rotation:9.4f} "
                     f"{translation / target.scale:10.2e} {rms / target.scale:9.2e} "
-                    f"{seconds:8.3f}",
+                    f"{seconds:8.3f} {len(measured):5d}",
                     flush=True,
                 )
     if not args.seeds:
         return
     print(f"\npart two: share of {args.seeds} seeds in the right pose (rotation error < 1 degree)")
+
+    def global_methods(name):  # least squares is the same search: one fit row is enough
+        return [(m, run) for m, run in peers[name].methods if m != "project least squares"]
+
     print(
         f"{'mesh':16s} {'degrees':>7s} "
-        + " ".join(f"{m:>22s}" for m, _ in peers[args.meshes[0]].methods)
+        + " ".join(f"{m:>22s}" for m, _ in global_methods(args.meshes[0]))
     )
     for name in args.meshes:
         target = peers[name].target
+        methods = global_methods(name)
         for degrees in (30, 60, 90):
-            wins = np.zeros(len(peers[name].methods))
+            wins = np.zeros(len(methods))
             for seed in range(args.seeds):
                 rng = np.random.default_rng(1000 * degrees + seed)
                 truth = motion(rng, degrees, target.scale)
                 points = scan(target, truth, 2000, 0.001 * target.scale, rng)
-                for k, (_, run) in enumerate(peers[name].methods):
+                for k, (_, run) in enumerate(methods):
                     wins[k] += pose_error(run(points)[0], truth)[0] < 1.0
             print(
                 f"{name:16s} {degrees:7d} " + " ".join(f"{w / args.seeds:22.0%}" for w in wins),
