@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from assembly.fit import fit, pose_error
+from assembly.fit import coherent, fit, polish_many, pose_error
 from assembly.part import load_mesh
+from energies.implicit import MeshImplicit
 from energies.rotations import exp, matrix_from_pose
 
 from .cli_helpers import MESHES, assemble
@@ -127,3 +128,35 @@ def test_the_fit_command_writes_the_pose_under_the_part_stem(tmp_path):
     )
     assert status == 2 and err.startswith("error: ") and "missing.stl: mesh: file not found" in err
     assert not (tmp_path / "none").exists()
+
+
+def test_coherent_order_is_a_permutation_that_keeps_neighbours_together():
+    points = trimesh.creation.icosphere(subdivisions=4).sample(20000, seed=np.random.default_rng(0))
+    ordered = coherent(points)
+    np.testing.assert_array_equal(np.sort(ordered, axis=0), np.sort(points, axis=0))
+    step = lambda p: np.median(np.linalg.norm(np.diff(p, axis=0), axis=1))  # noqa: E731
+    assert step(ordered) < 0.05 * step(points)
+
+
+def test_polishing_stops_each_pose_once_it_no_longer_moves():
+    target = trimesh.creation.icosphere(subdivisions=3)
+    implicit = MeshImplicit(target)
+    points = target.sample(300, seed=np.random.default_rng(1))
+    start = np.stack([np.eye(4), matrix_from_pose(np.eye(3), [0.2, 0.0, 0.0])])
+    queried = []
+
+    class Counting:
+        scale = implicit.scale
+
+        def side_implicit(self, x):
+            queried.append(len(x))
+            return implicit.side_implicit(x)
+
+    poses, distances, path = polish_many(Counting(), points, start, iterations=30)
+    assert np.abs(distances).max() < 1e-9
+    assert np.abs(poses[1, :3, 3]).max() < 1e-9
+    assert len(path) == 31
+    # the exact start stops after one step, then only the moving pose is queried,
+    # and the queries end once it too has settled
+    assert queried[:3] == [2 * len(points), 2 * len(points), len(points)]
+    assert len(queried) < 31
