@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
 from assembly.solvers.sqp import solve_kkt
 
 DIM = 3
@@ -250,14 +251,114 @@ def _solve_by_axis(problem):
     Returns ``x (n, 3)``, ``phi (n, 3)``, the largest constraint violation and the
     seconds spent building the system.
 
-    One factorization of the one-axis system, a third of the size of the coupled one,
-    serves the three right-hand sides.
+    The one-axis KKT system, with the forces condensed out (``phi_i = y_i / 2`` for the
+    multiplier ``y_i`` of the dynamics row ``i``), is
+
+        [[0, D^T, C^T], [D, -I/2, 0], [C, 0, 0]] (x, y, z) = (0, h^2 g, b)
+
+    with ``D`` the second differences and ``C`` the position and velocity rows. It is
+    written straight into band storage in time order (``AxisSystem``) and factored
+    once for the three right-hand sides. Where it is singular (too few constraints, or
+    repeated ones) the general sparse path gives the minimum-norm solution instead.
     """
     began = time.perf_counter()
+    system = AxisSystem(problem)
+    setup = time.perf_counter() - began
+    if not system.determined():
+        return _solve_by_axis_sparse(problem, setup)
+    try:
+        factor = BandedLU.from_entries(system.size, system.order(), system.entries())
+        solution = refined_solve(factor, system.product, system.rhs, largest=2.0)
+    except (np.linalg.LinAlgError, NotBanded):
+        return _solve_by_axis_sparse(problem, setup)
+    n = problem.samples
+    x = solution[:n]
+    phi = np.zeros_like(x)
+    phi[1:-1] = solution[n : 2 * n - 2] / 2.0
+    violation = np.abs(system.product(solution)[2 * n - 2 :] - system.rhs[2 * n - 2 :])
+    return x, phi, float(violation.max(initial=0.0)), setup
+
+
+class AxisSystem:
+    """The condensed one-axis KKT system of an equality-only problem, by its structure.
+
+    Unknowns: ``x_0..x_{n-1}``, then the dynamics multipliers ``y_1..y_{n-2}``, then a
+    multiplier ``z_j`` per position and velocity constraint; ``rhs (size, 3)``.
+    """
+
+    def __init__(self, problem):
+        n, h = problem.samples, problem.step
+        self.n = n
+        g = np.asarray(problem.gravity, dtype=float)
+        # each constraint: the sample it ends at, whether it is a velocity, its value
+        ends, velocity, values = [], [], []
+        for t, value in problem.positions:
+            ends.append(problem.index(t))
+            velocity.append(False)
+            values.append(np.asarray(value, dtype=float))
+        for t, value in problem.velocities:
+            ends.append(max(problem.index(t), 1))
+            velocity.append(True)
+            values.append(h * np.asarray(value, dtype=float))
+        self.ends = np.array(ends, dtype=np.int64)
+        self.velocity = np.array(velocity, dtype=bool)
+        self.size = 2 * n - 2 + len(ends)
+        self.rhs = np.zeros((self.size, DIM))
+        self.rhs[n : 2 * n - 2] = h * h * g
+        if ends:
+            self.rhs[2 * n - 2 :] = values
+
+    def determined(self):
+        """Whether the matrix is nonsingular: no constraint repeats, and together they fix
+        a straight path ``a + b i`` (on which the force, the only cost, vanishes)."""
+        rows = np.column_stack([~self.velocity, np.where(self.velocity, 1, self.ends)])
+        repeated = len(np.unique(np.column_stack([self.ends, self.velocity]), axis=0)) < len(rows)
+        return not repeated and np.linalg.matrix_rank(rows.astype(float)) == 2
+
+    def order(self):
+        """Time order: each multiplier after the sample at the middle of its row."""
+        n = self.n
+        middle = np.concatenate(
+            [np.arange(n), np.arange(1, n - 1), self.ends - 0.5 * self.velocity]
+        )
+        return np.argsort(middle, kind="stable")
+
+    def entries(self):
+        """Families ``(rows, cols, values)`` of both triangles of the matrix."""
+        n = self.n
+        interior = np.arange(1, n - 1)
+        y = n + interior - 1
+        z = 2 * n - 2 + np.arange(len(self.ends))
+        lower = [(y, interior + o, np.full(n - 2, c)) for o, c in ((-1, 1.0), (0, -2.0), (1, 1.0))]
+        lower.append((z, self.ends, np.ones(len(z))))
+        lower.append(
+            (z[self.velocity], self.ends[self.velocity] - 1, -np.ones(self.velocity.sum()))
+        )
+        upper = [(cols, rows, values) for rows, cols, values in lower]
+        return [*lower, *upper, (y, y, np.full(n - 2, -0.5))]
+
+    def product(self, solution):
+        """The matrix times ``solution (size, 3)``."""
+        n = self.n
+        x, y, z = solution[:n], solution[n : 2 * n - 2], solution[2 * n - 2 :]
+        out = np.empty_like(solution)
+        padded = np.zeros((n + 2, DIM))
+        padded[2:n] = y  # y_i sits at padded[i + 1]
+        out[:n] = padded[2:] - 2 * padded[1:-1] + padded[:-2]  # D^T y
+        np.add.at(out, self.ends, z)
+        np.add.at(out, self.ends[self.velocity] - 1, -z[self.velocity])
+        out[n : 2 * n - 2] = x[2:] - 2 * x[1:-1] + x[:-2] - y / 2.0
+        out[2 * n - 2 :] = x[self.ends] - np.where(
+            self.velocity[:, None], x[np.maximum(self.ends - 1, 0)], 0.0
+        )
+        return out
+
+
+def _solve_by_axis_sparse(problem, setup):
+    """``_solve_by_axis`` by the general KKT solve, which regularizes where singular."""
     layout = Layout(problem.samples, dim=1)
     a_eq, b_eq = linear_constraints(problem, layout)
     hessian = sp.diags(np.where(_is_force(layout), 2.0, 0.0), format="csr")
-    setup = time.perf_counter() - began
     kkt = solve_kkt(
         hessian, np.zeros((layout.size, DIM)), a_eq, -b_eq, regularization=0, banded=True
     )

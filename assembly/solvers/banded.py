@@ -27,22 +27,51 @@ class BandedLU:
 
     def __init__(self, matrix, order):
         matrix = sp.coo_matrix(matrix)
-        size = matrix.shape[0]
+        self._start(matrix.shape[0], order)
+        cols = self.position[matrix.col]
+        offsets = self.position[matrix.row] - cols  # i - j
+        self._set_width(offsets.max(initial=0), -offsets.min(initial=0))
+        # bincount sums duplicates
+        offsets += self.lower + self.upper + self.height * cols
+        band = np.bincount(offsets, weights=matrix.data, minlength=self.height * self.size)
+        self._factor(band.reshape(self.size, self.height).T)  # Fortran order, as gbtrf keeps it
+
+    @classmethod
+    def from_entries(cls, size, order, entries):
+        """The factor of the ``(size, size)`` matrix given as families ``(rows, cols, values)``.
+
+        Entries of different families add up; within a family no ``(row, col)`` repeats.
+        The families are placed one at a time, so that no copy of the whole matrix is
+        made besides its band.
+        """
+        self = cls.__new__(cls)
+        self._start(size, order)
+        spans = [self.position[r] - self.position[c] for r, c, _ in entries]
+        self._set_width(
+            max(int(s.max(initial=0)) for s in spans), max(int(-s.min(initial=0)) for s in spans)
+        )
+        band = np.zeros((self.height, size), order="F")
+        for (_, cols, values), span in zip(entries, spans, strict=True):
+            column = self.position[cols]
+            band[self.lower + self.upper + span, column] += values
+        self._factor(band)
+        return self
+
+    def _start(self, size, order):
+        self.size = size
         self.order = np.asarray(order)
         self.position = np.empty(size, dtype=np.int64)
         self.position[self.order] = np.arange(size)
-        cols = self.position[matrix.col]
-        offsets = self.position[matrix.row] - cols  # i - j
-        self.lower = int(max(offsets.max(initial=0), 0))
-        self.upper = int(max(-offsets.min(initial=0), 0))
+
+    def _set_width(self, lower, upper):
+        self.lower, self.upper = int(max(lower, 0)), int(max(upper, 0))
         if max(self.lower, self.upper) > MAX_BANDWIDTH:
             raise NotBanded(f"half-bandwidth {max(self.lower, self.upper)} in the given order")
         # gbtrf's storage: A[i, j] at band[lower + upper + i - j, j], with ``lower`` spare
-        # rows on top for the fill that pivoting brings; bincount sums duplicates
-        height = 2 * self.lower + self.upper + 1
-        offsets += self.lower + self.upper + height * cols
-        band = np.bincount(offsets, weights=matrix.data, minlength=height * size)
-        band = band.reshape(size, height).T  # Fortran order, as gbtrf keeps it
+        # rows on top for the fill that pivoting brings
+        self.height = 2 * self.lower + self.upper + 1
+
+    def _factor(self, band):
         self.factor, self.pivots, info = lapack.dgbtrf(
             band, self.lower, self.upper, overwrite_ab=True
         )
@@ -57,3 +86,21 @@ class BandedLU:
             self.factor, self.lower, self.upper, permuted, self.pivots, overwrite_b=True
         )
         return solution[self.position].reshape(rhs.shape)
+
+
+def refined_solve(factor, product, rhs, largest):
+    """``factor.solve(rhs)`` and one step of iterative refinement, where it is needed.
+
+    ``product(x)`` is the matrix times ``x`` and ``largest`` its largest entry; the step
+    is taken when the residual is above round-off, that is, the normwise backward error
+    above ``64 eps``. Raises ``np.linalg.LinAlgError`` on a non-finite solution (a
+    numerically singular matrix).
+    """
+    solution = factor.solve(rhs)
+    if not np.all(np.isfinite(solution)):
+        raise np.linalg.LinAlgError("the matrix is numerically singular")
+    residual = rhs - product(solution)
+    scale = largest * np.abs(solution).max(initial=0.0) + np.abs(rhs).max(initial=0.0)
+    if np.abs(residual).max(initial=0.0) > 64 * np.finfo(float).eps * scale:
+        solution = solution + factor.solve(residual)
+    return solution

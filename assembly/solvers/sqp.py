@@ -23,7 +23,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from assembly.problem import Constraints
-from assembly.solvers.banded import BandedLU, NotBanded
+from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
 from assembly.solvers.base import Stop
 from assembly.solvers.result import Termination
 
@@ -110,14 +110,8 @@ def _solve_condensed(hessian, gradient, jacobian, values, banded):
     g_cond = gradient[condensed]
     rhs = np.concatenate([-gradient[kept], -values + a_cond @ (g_cond * inverse)])
     factor = _factor(matrix, _band_order(a_kept) if banded else None, symmetric=False)
-    solution = factor.solve(rhs)
-    if not np.all(np.isfinite(solution)):
-        raise np.linalg.LinAlgError("the KKT matrix is numerically singular")
-    residual = rhs - matrix @ solution
     largest = np.abs(matrix.data).max(initial=0.0)
-    scale = largest * np.abs(solution).max(initial=0.0) + np.abs(rhs).max(initial=0.0)
-    if np.abs(residual).max(initial=0.0) > 64 * np.finfo(float).eps * scale:
-        solution = solution + factor.solve(residual)
+    solution = refined_solve(factor, lambda x: matrix @ x, rhs, largest)
     y = solution[kept.size :]
     step = np.empty((n,) + gradient.shape[1:])
     step[kept] = solution[: kept.size]

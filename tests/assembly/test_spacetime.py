@@ -2,8 +2,9 @@ import json
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
-from assembly.spacetime import Particle, solve, solve_best
+from assembly.spacetime import AxisSystem, Particle, solve, solve_best
 
 from .cli_helpers import assemble
 
@@ -192,3 +193,23 @@ def test_bad_spacetime_input_gives_status_2(tmp_path, old, new, expected):
     assert status == 2 and len(err.strip().splitlines()) == 1
     assert expected in err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_axis_system_product_is_the_matrix_of_its_entries():
+    problem = rest_to_rest(30)
+    problem.positions = problem.positions + [(0.5, (1, 2, 3))]
+    system = AxisSystem(problem)
+    rows, cols, values = (np.concatenate(part) for part in zip(*system.entries(), strict=True))
+    matrix = sp.coo_matrix((values, (rows, cols)), shape=(system.size,) * 2).toarray()
+    np.testing.assert_allclose(matrix, matrix.T)
+    vector = np.random.default_rng(0).normal(size=(system.size, 3))
+    np.testing.assert_allclose(system.product(vector), matrix @ vector, atol=1e-12)
+
+
+def test_repeated_constraints_fall_back_to_the_minimum_norm_solve():
+    single = rest_to_rest(41)
+    doubled = rest_to_rest(41)
+    doubled.positions = doubled.positions + [(1.0, (1, 0, 0))]
+    a, b = solve(single), solve(doubled)
+    assert b.constraint_violation < 1e-10
+    assert b.objective == pytest.approx(a.objective, rel=1e-9)

@@ -114,3 +114,23 @@ def test_redundant_rows_fall_back_to_the_minimum_norm_step():
     )
     step, _ = dense_kkt(hessian, gradient[:, 0], jacobian, values[:, 0])
     np.testing.assert_allclose(kkt.step, step, atol=1e-6 * np.abs(step).max())
+
+
+def test_band_lu_from_entry_families_equals_the_one_from_the_matrix():
+    size = 200
+    banded = banded_matrix(size, 2, seed=6).tocoo()
+    split = banded.row <= banded.col  # two families that overlap on the diagonal
+    diagonal = np.arange(size)
+    entries = [
+        (banded.row[split], banded.col[split], banded.data[split]),
+        (banded.row[~split], banded.col[~split], banded.data[~split]),
+        (diagonal, diagonal, np.full(size, 5.0)),
+    ]
+    matrix = banded + 5.0 * sp.identity(size)
+    order = np.arange(size)
+    rhs = np.random.default_rng(7).normal(size=size)
+    np.testing.assert_allclose(
+        BandedLU.from_entries(size, order, entries).solve(rhs),
+        BandedLU(matrix, order).solve(rhs),
+        rtol=1e-12,
+    )
