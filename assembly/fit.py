@@ -8,8 +8,8 @@ depend on the starting pose:
    the axes; with a uniform sample of rotations they make the candidate starts, each
    with the part's centroid moved onto the target's;
 2. all candidates are scored at once on 100 samples (one batched query); rounds of
-   successive halving then polish the best 24 on 100 samples, the best 8 of those on
-   400 and the best 3 on 1,500, each round by a Levenberg-Marquardt vectorized over
+   successive halving then polish the best 24 on 100 samples, the best 6 of those on
+   300 and the best 3 on 1,000, each round by a Levenberg-Marquardt vectorized over
    poses, and the lowest trimmed RMS wins;
 3. the winner is refined on 10,000 samples, then takes one Gauss-Newton step on all
    of them (coarse to fine: a query costs 1 to 2 microseconds a point).
