@@ -389,7 +389,9 @@ def parser():
     _outputs(fit, "fit.png", "fit.gif")
     fit.add_argument("--method", default="newton")
     fit.add_argument("--samples", type=int, default=10_000)
-    fit.add_argument("--loss", choices=["huber", "cauchy", "none"], default="huber")
+    fit.add_argument(
+        "--loss", choices=["truncated", "huber", "cauchy", "none"], default="truncated"
+    )
     fit.add_argument("--trim", type=float, default=0.0, help="ignore this worst fraction")
     spacetime = sub.add_parser("spacetime", help="least-force particle trajectory (spacetime)")
     spacetime.add_argument("spec", type=Path)

@@ -34,7 +34,9 @@ from energies.losses import LOSSES, robust_scale
 from energies.rotations import exp, log
 from energies.terms import PointOnSurface
 
-TUNING = {"huber": 1.345, "cauchy": 2.385}  # scales, in noise deviations, of 95% efficiency
+# scales, in noise deviations: 95% efficiency for Huber and Cauchy; truncation at 3.5
+# deviations drops 0.05% of Gaussian residuals, so it is as efficient as least squares
+TUNING = {"huber": 1.345, "cauchy": 2.385, "truncated": 3.5}
 DEFAULT_SAMPLES = 10_000
 RANDOM_ROTATIONS = 120
 SCORE_SAMPLES = 100
@@ -293,7 +295,7 @@ def fit(
     target_mesh,
     samples=DEFAULT_SAMPLES,
     method="newton",
-    loss="huber",
+    loss="truncated",
     trim=0.0,
     seed=0,
     implicit=None,
@@ -307,7 +309,8 @@ def fit(
     samples : number of area-weighted samples of a part mesh for the final refinement
         (points are used as given)
     method : a least-squares method of ``assembly.solvers`` (without hard constraints)
-    loss : ``None``, ``"huber"`` or ``"cauchy"``; its scale comes from the data
+    loss : ``None``, ``"truncated"``, ``"huber"`` or ``"cauchy"``; its scale comes from
+        the data
     trim : fraction of the worst samples to ignore in each reweighting (0 to 0.5)
     implicit : the target's ``MeshImplicit`` where one is built already
     """

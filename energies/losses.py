@@ -7,7 +7,9 @@ Minimized by iteratively reweighted least squares, a residual ``r`` gets the wei
 
 - ``trivial``: ``rho = s``;
 - ``huber``: ``s`` below ``c^2``, ``2 c sqrt(s) - c^2`` above (linear growth);
-- ``cauchy``: ``c^2 log(1 + s / c^2)`` (logarithmic growth).
+- ``cauchy``: ``c^2 log(1 + s / c^2)`` (logarithmic growth);
+- ``truncated``: ``min(s, c^2)``, truncated least squares: residuals beyond ``c``
+  carry no weight at all, and those within it count as in plain least squares.
 """
 
 import numpy as np
@@ -34,7 +36,13 @@ def cauchy(s, scale):
     return c2 * np.log1p(s / c2), 1.0 / (1.0 + s / c2)
 
 
-LOSSES = {"trivial": trivial, "huber": huber, "cauchy": cauchy}
+def truncated(s, scale):
+    s = np.asarray(s, dtype=float)
+    c2 = scale * scale
+    return np.minimum(s, c2), (s <= c2).astype(float)
+
+
+LOSSES = {"trivial": trivial, "huber": huber, "cauchy": cauchy, "truncated": truncated}
 
 
 def robust_scale(residuals, floor):

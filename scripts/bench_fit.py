@@ -11,8 +11,9 @@ project's ``fit`` and of the peers that are installed: Open3D point-to-plane and
 point-to-point ICP (target: 200,000 points with normals sampled from the target
 mesh) and ``trimesh.registration.icp`` (reflection and scale off). Each row is the
 median over ``--repeats`` seeds (a method whose first run takes longer than
-``--budget`` seconds runs once). ``fit`` runs twice: with its default Huber loss, and
-as plain least squares (``loss=None``), which is what the ICP peers minimize. Part
+``--budget`` seconds runs once). ``fit`` runs twice: with its default loss (truncated
+least squares, which ignores residuals beyond 3.5 robust deviations), and as plain
+least squares (``loss=None``), which is what the ICP peers minimize. Part
 two: the share of seeds in which each method lands in the right pose (rotation error
 below 1 degree) from random motions of 30, 60 and 90 degrees, on 2,000 points.
 
@@ -71,7 +72,7 @@ class Peers:
             ]
         self.methods.append(("trimesh icp", self.trimesh_icp))
 
-    def project(self, points, loss="huber"):
+    def project(self, points, loss="truncated"):
         start = time.perf_counter()
         result = fit(points, self.target, implicit=self.implicit, loss=loss)
         return result.world_from_part, time.perf_counter() - start

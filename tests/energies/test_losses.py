@@ -23,6 +23,9 @@ def test_robust_losses_grow_slower_than_squares():
         LOSSES["huber"](s, 1.0)[0] < 100.0
         and LOSSES["cauchy"](s, 1.0)[0] < LOSSES["huber"](s, 1.0)[0]
     )
+    value, slope = LOSSES["truncated"](np.array([0.5, 100.0]), 1.0)
+    np.testing.assert_array_equal(value, [0.5, 1.0])
+    np.testing.assert_array_equal(slope, [1.0, 0.0])
 
 
 def test_robust_scale_ignores_a_minority_of_outliers():
