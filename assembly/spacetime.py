@@ -18,7 +18,8 @@ the constraints linearized by one sparse KKT solve per active-set change
 Unknowns are ordered by time (``x_0, x_1, phi_1, x_2, phi_2, ...``), so the KKT matrix
 is banded: the forces are condensed out (their Hessian is diagonal), each multiplier
 sits among its row's samples, and LAPACK's band LU with partial pivoting factors the
-rest in time linear in ``n`` (``assembly.solvers.banded``).
+rest in time linear in ``n`` (``assembly.solvers.banded``). With equalities only the
+three axes share one matrix, which ``AxisSystem`` writes straight into band storage.
 
 The state is written per sample (``x`` then ``f``), so that a rigid part's pose and
 wrench can take the particle's place later.
