@@ -146,7 +146,6 @@ def polish_many(implicit, points, poses, iterations, loss=None, trim=0.0, floor=
     """
     count = len(poses)
     rotations, translations = poses[:, :3, :3].copy(), poses[:, :3, 3].copy()
-    length = getattr(implicit, "scale", 1.0)
 
     def evaluate(rotations, translations):
         """Distances ``(k, m)``, gradients and rotated points ``(k, m, 3)``."""
@@ -187,7 +186,10 @@ def polish_many(implicit, points, poses, iterations, loss=None, trim=0.0, floor=
         damping[index] = np.where(
             better, np.maximum(damping[index] / 3.0, 1e-12), damping[index] * 4.0
         )
-        size = np.linalg.norm(step[:, 3:], axis=1) + np.linalg.norm(step[:, :3], axis=1) / length
+        size = (
+            np.linalg.norm(step[:, 3:], axis=1)
+            + np.linalg.norm(step[:, :3], axis=1) / implicit.scale
+        )
         moving[index] = size > STEP_TOLERANCE
         weights[kept] = robust_weights(distances[kept], loss, trim, floor)
         path.append(_matrices(rotations, translations))

@@ -276,7 +276,7 @@ def _solve_by_axis(problem):
     x = solution[:n]
     phi = np.zeros_like(x)
     phi[1:-1] = solution[n : 2 * n - 2] / 2.0
-    violation = np.abs(system.product(solution)[2 * n - 2 :] - system.rhs[2 * n - 2 :])
+    violation = np.abs(system.constraint_rows(x) - system.rhs[2 * n - 2 :])
     return x, phi, float(violation.max(initial=0.0)), setup
 
 
@@ -349,10 +349,13 @@ class AxisSystem:
         np.add.at(out, self.ends, z)
         np.add.at(out, self.ends[self.velocity] - 1, -z[self.velocity])
         out[n : 2 * n - 2] = x[2:] - 2 * x[1:-1] + x[:-2] - y / 2.0
-        out[2 * n - 2 :] = x[self.ends] - np.where(
-            self.velocity[:, None], x[np.maximum(self.ends - 1, 0)], 0.0
-        )
+        out[2 * n - 2 :] = self.constraint_rows(x)
         return out
+
+    def constraint_rows(self, x):
+        """``C x (constraints, 3)``: positions, and velocities times ``h``, at ``x (n, 3)``."""
+        previous = np.where(self.velocity[:, None], x[np.maximum(self.ends - 1, 0)], 0.0)
+        return x[self.ends] - previous
 
 
 def _solve_by_axis_sparse(problem, setup):
