@@ -4,15 +4,18 @@ Samples of the part (area-weighted, trimesh) are driven onto the target's implic
 surface (its signed distance, one ``igl.AABB``) by the solvers. The result does not
 depend on the starting pose:
 
-1. centroids and principal axes of both surfaces give the four proper sign flips of
-   the axes; with a uniform sample of rotations they make the candidate starts, each
-   with the part's centroid moved onto the target's;
-2. all candidates are scored at once on 100 samples (one batched query); rounds of
-   successive halving then polish the best 24 on 100 samples, the best 6 of those on
-   300 and the best 3 on 1,000, each round by a Levenberg-Marquardt vectorized over
-   poses, and the lowest trimmed RMS wins;
-3. the winner is refined on 10,000 samples, then takes one Gauss-Newton step on all
-   of them (coarse to fine: a query costs 1 to 2 microseconds a point).
+1. the principal axes of both surfaces give the four proper sign flips of the axes;
+   with a uniform sample of rotations they make the candidate rotations, each placed
+   by the translation that lays 300 samples best onto the target's surface (an FFT
+   correlation on a coarse grid, ``assembly.overlap``; a partial scan's centroid is
+   not the target's);
+2. rounds of successive halving polish all candidates on 81 samples, then the best 12
+   distinct poses on 100, the best 6 of those on 300 and the best 3 on 1,000, each
+   round by a Levenberg-Marquardt vectorized over poses. Where distinct poses tie
+   nearly, the search turns each of the best three by 12 degrees in 12 directions and
+   halves again, while that finds better poses; the lowest trimmed RMS wins;
+3. the winner is refined on all samples: four iterations up to 10,000 of them, one
+   Gauss-Newton step beyond (a query costs 1 to 2 microseconds a point).
 
 Outliers are handled by iteratively reweighted least squares with a robust loss of
 ``energies.losses`` (scale from the data) or by trimming the worst fraction. Where
@@ -26,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from assembly.overlap import TARGET_SAMPLES, OverlapGrid
 from assembly.part import Part
 from assembly.problem import Problem
 from assembly.solvers import solve
@@ -39,13 +43,20 @@ from energies.terms import PointOnSurface
 TUNING = {"huber": 1.345, "cauchy": 2.385, "truncated": 3.5}
 DEFAULT_SAMPLES = 10_000
 RANDOM_ROTATIONS = 120
-SCORE_SAMPLES = 100
-# successive halving of the candidates: (poses kept, samples, iterations) per round
-SEARCH = ((24, 100, 10), (6, 300, 8), (3, 1000, 5))
-CONTENDING = 2.0  # after a round, only poses within this ratio of the best trimmed rms go on
+OVERLAP_SAMPLES = 300  # points that place each candidate rotation (``assembly.overlap``)
+# successive halving of the candidates: (poses kept (None: all), samples, iterations) per round
+SEARCH = ((None, 81, 3), (12, 100, 8), (6, 300, 8), (3, 1000, 5))
+# around each of the best RIVALS nearly equal poses: 13 starts each, then halving again;
+# repeated while a pass lowers the best trimmed rms by more than LOOK_AROUND_GAIN
+LOOK_AROUND = ((None, 100, 10), (6, 300, 8), (3, 1000, 5))
+LOOK_AROUND_DEG = 12.0
+LOOK_AROUND_PASSES = 3
+LOOK_AROUND_GAIN = 0.01
+RIVALS = 3
 MEDIUM_SAMPLES = 10_000  # beyond these, one Gauss-Newton step on all samples
 STEP_TOLERANCE = 1e-7  # radians, or diagonals: a polished pose moves less than this
 DISTINCT_DEG = 5.0
+SAME_DEG = 0.5  # polished poses closer than this are one: a round keeps only the best
 EQUALLY_GOOD = 1.25  # rms ratio within which two distinct poses count as equally good
 EQUALLY_GOOD_SIZE = 5e-4  # ... or rms difference, relative to the target's diagonal
 
@@ -88,17 +99,22 @@ def _samples(surface, count, seed):
     return surface.sample(int(count), seed=np.random.default_rng(seed))
 
 
-def candidate_poses(part, target, seed):
-    """``(K, 4, 4)`` starting poses: principal-axis flips and uniformly sampled rotations."""
-    part_centre, part_axes = surface_frame(part, 4000, seed)
-    target_centre, target_axes = surface_frame(target, 4000, seed + 1)
+def candidate_poses(part, target, points, seed):
+    """``(K, 4, 4)`` starting poses: principal-axis flips and uniformly sampled rotations.
+
+    Each rotation is placed by the translation that lays ``points (m, 3)`` (the part's
+    samples) best onto the target's surface (``assembly.overlap``).
+    """
+    part_axes = surface_frame(part, 4000, seed)[1]
+    target_axes = surface_frame(target, 4000, seed + 1)[1]
     flips = [np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])]
     rotations = [target_axes @ f @ part_axes.T for f in flips]
     rotations += list(Rotation.random(RANDOM_ROTATIONS, random_state=seed).as_matrix())
     rotations = np.array(rotations)
+    grid = OverlapGrid(_samples(target, TARGET_SAMPLES, seed + 2))
     poses = np.tile(np.eye(4), (len(rotations), 1, 1))
     poses[:, :3, :3] = rotations
-    poses[:, :3, 3] = target_centre - rotations @ part_centre
+    poses[:, :3, 3] = grid.translations(points[:OVERLAP_SAMPLES], rotations)[0]
     return poses
 
 
@@ -107,13 +123,6 @@ def trimmed_rms(distances, keep=0.8):
     count = max(1, int(keep * distances.shape[-1]))
     part = np.sort(np.abs(distances), axis=-1)[..., :count]
     return np.sqrt(np.mean(part**2, axis=-1))
-
-
-def score(implicit, points, poses):
-    """Trimmed RMS distance ``(K,)`` of points ``(m, 3)`` under each pose, one batched query."""
-    moved = np.einsum("kij,mj->kmi", poses[:, :3, :3], points) + poses[:, None, :3, 3]
-    distances = implicit.side_implicit(moved.reshape(-1, 3))[0].reshape(len(poses), -1)
-    return trimmed_rms(distances)
 
 
 def rotation_angle_deg(a, b):
@@ -220,29 +229,90 @@ def coherent(points, cells=50):
 def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0):
     """The best of the candidate ``poses (K, 4, 4)`` for ``points (m, 3)``, by successive halving.
 
-    All candidates are scored on ``SCORE_SAMPLES`` points; each round of ``SEARCH``
-    polishes the best of the previous round (``polish_many``) on more points, so that
-    the few poses left are told apart on many samples.
+    Each round of ``SEARCH`` polishes the best poses of the previous round
+    (``polish_many``) on more points, so that the few poses left are told apart on
+    many samples; a round keeps one of each group of poses that polished into the same
+    one. The first round polishes them all: a start's own distance says little of the
+    basin it lies in. Where distinct poses come out nearly as good as the best (a near
+    symmetry, or a partial scan that slides), the search looks around the best of them
+    (``LOOK_AROUND``), again while that finds a better pose, before it chooses.
 
     Returns ``(poses (k, 4, 4) best first, [(rms, pose)] best first, path of the best
     [(4, 4)], iterations)``.
     """
-    rms = score(implicit, points[:SCORE_SAMPLES], poses)
-    paths = [[pose] for pose in poses]
+    args = (implicit, points, loss, trim, floor)
+    poses, rms, full_rms, paths, iterations = _halve(*args, poses, [[p] for p in poses], SEARCH)
+    for _ in range(LOOK_AROUND_PASSES):
+        rivals = _distinct(poses, rms, EQUALLY_GOOD * rms.min(), kept=RIVALS)
+        if len(rivals) < 2:
+            break
+        starts = [_around(poses[k], points[: SEARCH[-1][1]]) for k in rivals]
+        origins = np.repeat(rivals, [len(s) for s in starts])
+        more = _halve(*args, np.concatenate(starts), [paths[k] for k in origins], LOOK_AROUND)
+        best = rms.min()
+        poses, rms, full_rms = (
+            np.concatenate([mine, theirs])
+            for mine, theirs in zip((poses, rms, full_rms), more[:3], strict=True)
+        )
+        paths, iterations = paths + more[3], iterations + more[4]
+        if rms.min() > (1.0 - LOOK_AROUND_GAIN) * best:
+            break
+    order = np.argsort(rms)
+    return poses[order], [(full_rms[k], poses[k]) for k in order], paths[order[0]], iterations
+
+
+def _halve(implicit, points, loss, trim, floor, poses, paths, rounds):
+    """Rounds of ``(kept, samples, iterations)`` of successive halving from ``poses``.
+
+    Returns ``(poses (k, 4, 4), trimmed rms (k,), rms (k,), paths, iterations)`` of the
+    last round, in no particular order.
+    """
+    rms = np.zeros(len(poses))
     iterations = 0
-    for round_, (kept, count, steps) in enumerate(SEARCH):
-        order = np.argsort(rms)[:kept]
-        if round_:
-            order = order[rms[order] <= CONTENDING * rms[order[0]]]
+    for kept, count, steps in rounds:
+        order = _distinct(poses, rms, np.inf, SAME_DEG, kept) if kept else np.arange(len(poses))
         poses, distances, segment = polish_many(
             implicit, points[:count], poses[order], steps, loss, trim, floor
         )
         paths = [paths[k] + list(segment[1:, i]) for i, k in enumerate(order)]
         rms = trimmed_rms(distances)
         iterations += steps * len(order)
-    order = np.argsort(rms)
-    full_rms = np.sqrt(np.mean(distances**2, axis=1))
-    return poses[order], [(full_rms[k], poses[k]) for k in order], paths[order[0]], iterations
+    return poses, rms, np.sqrt(np.mean(distances**2, axis=1)), paths, iterations
+
+
+def _distinct(poses, rms, limit, degrees=DISTINCT_DEG, kept=None):
+    """Indices, best first, of poses with ``rms <= limit``, each more than ``degrees``
+    from every better one chosen; at most ``kept`` of them."""
+    order = np.argsort(rms, kind="stable")
+    order = order[rms[order] <= limit]
+    rotations = poses[order, :3, :3]
+    cosine = (np.einsum("aij,bij->ab", rotations, rotations) - 1.0) / 2.0
+    near = cosine > np.cos(np.radians(degrees))
+    chosen = []
+    for i in range(len(order)):
+        if not near[i, chosen].any():
+            chosen.append(i)
+            if len(chosen) == kept:
+                break
+    return order[np.array(chosen, dtype=np.int64)]
+
+
+def _around(pose, points):
+    """``(13, 4, 4)``: the pose, and the pose turned by ``LOOK_AROUND_DEG`` about each of
+    the 12 icosahedron directions through the centroid of the moved ``points (m, 3)``."""
+    golden = (1.0 + np.sqrt(5.0)) / 2.0
+    directions = np.array(
+        [[0, a, b * golden] for a in (-1, 1) for b in (-1, 1)]
+        + [[a, b * golden, 0] for a in (-1, 1) for b in (-1, 1)]
+        + [[a * golden, 0, b] for a in (-1, 1) for b in (-1, 1)],
+        dtype=float,
+    )
+    turns = exp(directions / np.linalg.norm(directions[0]) * np.radians(LOOK_AROUND_DEG))
+    centre = pose[:3, :3] @ points.mean(axis=0) + pose[:3, 3]
+    out = np.tile(pose, (len(turns) + 1, 1, 1))
+    out[1:, :3, :3] = turns @ pose[:3, :3]
+    out[1:, :3, 3] = centre - turns @ (centre - pose[:3, 3])
+    return out
 
 
 class _Stage:
@@ -330,31 +400,25 @@ def fit(
     points = np.random.default_rng(seed).permutation(points)  # any prefix is a fair subset
     diagonal = float(np.linalg.norm(np.ptp(target_mesh.vertices, axis=0)))
     floor = 1e-6 * diagonal
-    poses = candidate_poses(part_mesh, target_mesh, seed)
+    poses = candidate_poses(part_mesh, target_mesh, points, seed)
     ranked, candidates, path, iterations = search(implicit, points, poses, loss, trim, floor)
     pose = ranked[0]
-    stages = [(MEDIUM_SAMPLES, 4)]
-    if method == "newton":
-        stages.append((len(points), 1))
-    counts = {}
-    for count, steps in stages:
-        if count > SEARCH[-1][1] or count == len(points):
-            counts.setdefault(min(count, len(points)), steps)
-    for count, steps in counts.items():
-        refined, distances, more = polish_many(
-            implicit, coherent(points[:count]), pose[None], steps, loss, trim, floor
-        )
-        pose = refined[0]
-        path += list(more[1:, 0])
-        iterations += steps
+    if len(points) <= MEDIUM_SAMPLES:
+        count, steps = len(points), 4
+    else:  # from the search's optimum, one Gauss-Newton step on all samples is near enough
+        count, steps = (len(points), 1) if method == "newton" else (MEDIUM_SAMPLES, 4)
+    refined, distances, more = polish_many(
+        implicit, coherent(points[:count]), pose[None], steps, loss, trim, floor
+    )
+    pose = refined[0]
+    path += list(more[1:, 0])
+    iterations += steps
     if method != "newton":
         final = _Stage(target_part, implicit, points, loss, trim, floor)
         pose, used, tail = final.run(pose, method, rounds=2, iterations=10)
         iterations += used
         path += tail
         distances = final.distances(pose)[None]
-    elif len(counts) and max(counts) < len(points):
-        distances = implicit.side_implicit(points @ pose[:3, :3].T + pose[:3, 3])[0][None]
     rms, trimmed = float(np.sqrt(np.mean(distances**2))), float(trimmed_rms(distances)[0])
     alternatives = _equally_good(candidates, EQUALLY_GOOD_SIZE * diagonal)
     return FitResult(

@@ -11,11 +11,14 @@ project's ``fit`` and of the peers that are installed: Open3D point-to-plane and
 point-to-point ICP (target: 200,000 points with normals sampled from the target
 mesh) and ``trimesh.registration.icp`` (reflection and scale off). Each row is the
 median over ``--repeats`` seeds (a method whose first run takes longer than
-``--budget`` seconds runs once). ``fit`` runs twice: with its default loss (truncated
-least squares, which ignores residuals beyond 3.5 robust deviations), and as plain
-least squares (``loss=None``), which is what the ICP peers minimize. Part
-two: the share of seeds in which each method lands in the right pose (rotation error
-below 1 degree) from random motions of 30, 60 and 90 degrees, on 2,000 points.
+``--budget`` seconds runs once), with the root mean square of the rotation errors
+beside it; below the methods, the Cramer-Rao bound on that root mean square for the
+same points and noise, which no unbiased estimator beats. ``fit`` runs twice: with
+its default loss (truncated least squares, which ignores residuals beyond 3.5 robust
+deviations), and as plain least squares (``loss=None``), which is what the ICP peers
+minimize. Part two: the share of seeds in which each method lands in the right pose
+(rotation error below 1 degree) from random motions of 30, 60 and 90 degrees, on 2,000
+points.
 
 Open3D is optional (``pip install open3d``; on Debian it needs ``libusb-1.0-0``).
 """
@@ -47,11 +50,27 @@ def motion(rng, degrees, size):
     return matrix_from_pose(exp(axis * np.radians(degrees)), rng.normal(size=3) * 0.05 * size)
 
 
-def scan(target, truth, count, noise, rng):
-    """``count`` noisy points of the target surface, in the part frame ``truth^-1``."""
-    points = target.sample(count, seed=rng) + rng.normal(size=(count, 3)) * noise
+def scan(target, truth, count, noise, rng, clean=False):
+    """``count`` noisy points of the target surface, in the part frame ``truth^-1``;
+    with ``clean``, also the points before the noise and their normals, target frame."""
+    exact, faces = target.sample(count, return_index=True, seed=rng)
+    points = exact + rng.normal(size=(count, 3)) * noise
     inverse = np.linalg.inv(truth)
-    return points @ inverse[:3, :3].T + inverse[:3, 3]
+    moved = points @ inverse[:3, :3].T + inverse[:3, 3]
+    return (moved, exact, target.face_normals[faces]) if clean else moved
+
+
+def rotation_bound(points, normals, noise):
+    """The Cramer-Rao bound on the RMS rotation error (degrees) of an unbiased fit.
+
+    Isotropic Gaussian noise of deviation ``noise`` on points ``(m, 3)`` of a surface
+    with unit normals ``(m, 3)``: to first order only the normal component informs the
+    pose, and a sample's residual has the Jacobian ``[n, x x n]`` in (translation,
+    rotation). The bound is the rotation block of the inverse Fisher information.
+    """
+    jacobian = np.hstack([normals, np.cross(points, normals)])
+    covariance = np.linalg.inv(jacobian.T @ jacobian) * noise**2
+    return float(np.degrees(np.sqrt(np.trace(covariance[3:, 3:]))))
 
 
 class Peers:
@@ -118,8 +137,8 @@ def main():
     args = parser.parse_args()
     print(f"part one: 10 degree motion, noise 0.1% of the diagonal, median of {args.repeats} seeds")
     print(
-        f"{'mesh':16s} {'points':>7s} {'method':22s} {'rot deg':>9s} {'trans/diag':>10s} "
-        f"{'rms/diag':>9s} {'seconds':>8s} {'runs':>5s}"
+        f"{'mesh':16s} {'points':>7s} {'method':22s} {'rot deg':>9s} {'rot rms':>9s} "
+        f"{'trans/diag':>10s} {'rms/diag':>9s} {'seconds':>8s} {'runs':>5s}"
     )
     peers = {}
     for name in args.meshes:
@@ -130,10 +149,13 @@ def main():
         target, implicit = peers[name].target, peers[name].implicit
         for count in args.sizes:
             rows = {method: [] for method, _ in peers[name].methods}
+            bounds = []
             for repeat in range(args.repeats):
                 rng = np.random.default_rng(count + repeat)
                 truth = motion(rng, 10.0, target.scale)
-                points = scan(target, truth, count, 0.001 * target.scale, rng)
+                noise = 0.001 * target.scale
+                points, exact, normals = scan(target, truth, count, noise, rng, clean=True)
+                bounds.append(rotation_bound(exact, normals, noise))
                 for method, run in peers[name].methods:
                     if rows[method] and rows[method][0][3] > args.budget:
                         continue
@@ -144,12 +166,15 @@ def main():
                     rows[method].append((rotation, translation, rms, seconds))
             for method, measured in rows.items():
                 rotation, translation, rms, seconds = np.median(measured, axis=0)
+                rotation_rms = np.sqrt(np.mean(np.square(measured)[:, 0]))
                 print(
-                    f"{name:16s} {count:7d} {method:22s} {rotation:9.4f} "
+                    f"{name:16s} {count:7d} {method:22s} {rotation:9.4f} {rotation_rms:9.4f} "
                     f"{translation / target.scale:10.2e} {rms / target.scale:9.2e} "
                     f"{seconds:8.3f} {len(measured):5d}",
                     flush=True,
                 )
+            bound = np.sqrt(np.mean(np.square(bounds)))
+            print(f"{name:16s} {count:7d} {'cramer-rao bound':22s} {'':9s} {bound:9.4f}")
     if not args.seeds:
         return
     print(f"\npart two: share of {args.seeds} seeds in the right pose (rotation error < 1 degree)")

@@ -66,7 +66,7 @@ def partial_scan(mesh, rng, noise):
 
 
 @needs_real
-@pytest.mark.parametrize("degrees", [60, 150])
+@pytest.mark.parametrize("degrees", [30, 60, 90, 120, 150, 180])
 @pytest.mark.parametrize("name", ["bunny.ply", "fandisk.obj", "featuretype.STL", "idler_riser.STL"])
 def test_a_partial_noisy_scan_with_outliers_is_recovered_within_its_noise(name, degrees):
     target = load_mesh(REAL / name)
