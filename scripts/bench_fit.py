@@ -12,13 +12,16 @@ point-to-point ICP (target: 200,000 points with normals sampled from the target
 mesh) and ``trimesh.registration.icp`` (reflection and scale off). Each row is the
 median over ``--repeats`` seeds (a method whose first run takes longer than
 ``--budget`` seconds runs once), with the root mean square of the rotation errors
-beside it; below the methods, the Cramer-Rao bound on that root mean square for the
-same points and noise, which no unbiased estimator beats. ``fit`` runs twice: with
-its default loss (truncated least squares, which ignores residuals beyond 3.5 robust
-deviations), and as plain least squares (``loss=None``), which is what the ICP peers
-minimize. Part two: the share of seeds in which each method lands in the right pose
-(rotation error below 1 degree) from random motions of 30, 60 and 90 degrees, on 2,000
-points.
+beside it; below the methods, the root mean square error expected of least squares on
+the exact tangent planes at the true correspondences (``oracle tangent planes``: the
+Cramer-Rao bound where only normal offsets carry information; at sharp edges exact
+distances carry a little more), and the mean difference of the rotation errors of
+``fit`` and Open3D point-to-plane on the same seeds. ``fit``
+runs twice: with its default loss (truncated least squares, which ignores residuals
+beyond 3.5 robust deviations), and as plain least squares (``loss=None``), which is
+what the ICP peers minimize. Part two: the share of seeds in which each method lands
+in the right pose (rotation error below 1 degree) from random motions of 30, 60 and 90
+degrees, on 2,000 points.
 
 Open3D is optional (``pip install open3d``; on Debian it needs ``libusb-1.0-0``).
 """
@@ -61,12 +64,13 @@ def scan(target, truth, count, noise, rng, clean=False):
 
 
 def rotation_bound(points, normals, noise):
-    """The Cramer-Rao bound on the RMS rotation error (degrees) of an unbiased fit.
+    """Expected RMS rotation error (degrees) of least squares on exact tangent planes.
 
     Isotropic Gaussian noise of deviation ``noise`` on points ``(m, 3)`` of a surface
-    with unit normals ``(m, 3)``: to first order only the normal component informs the
-    pose, and a sample's residual has the Jacobian ``[n, x x n]`` in (translation,
-    rotation). The bound is the rotation block of the inverse Fisher information.
+    with unit normals ``(m, 3)``, matched to their true tangent planes: a sample's
+    residual is its normal offset, with the Jacobian ``[n, x x n]`` in (translation,
+    rotation), and the rotation's covariance is the rotation block of
+    ``noise^2 (J^T J)^-1``, the Cramer-Rao bound of that linear model.
     """
     jacobian = np.hstack([normals, np.cross(points, normals)])
     covariance = np.linalg.inv(jacobian.T @ jacobian) * noise**2
@@ -174,7 +178,15 @@ def main():
                     flush=True,
                 )
             bound = np.sqrt(np.mean(np.square(bounds)))
-            print(f"{name:16s} {count:7d} {'cramer-rao bound':22s} {'':9s} {bound:9.4f}")
+            print(f"{name:16s} {count:7d} {'oracle tangent planes':22s} {'':9s} {bound:9.4f}")
+            ours, theirs = rows["project fit"], rows.get("open3d point-to-plane", [])
+            if len(theirs) == len(ours) > 1:
+                difference = np.array(ours)[:, 0] - np.array(theirs)[:, 0]
+                spread = 2.0 * difference.std(ddof=1) / np.sqrt(len(difference))
+                print(
+                    f"{name:16s} {count:7d} fit - open3d plane, rotation: "
+                    f"{difference.mean():+.5f} +- {spread:.5f} degrees (mean, 2 standard errors)"
+                )
     if not args.seeds:
         return
     print(f"\npart two: share of {args.seeds} seeds in the right pose (rotation error < 1 degree)")
