@@ -5,10 +5,18 @@ import numpy as np
 import pytest
 import trimesh
 
-from assembly.fit import coherent, fit, polish_many, pose_error
+from assembly.fit import (
+    LOOK_AROUND_DEG,
+    _around,
+    _distinct,
+    coherent,
+    fit,
+    polish_many,
+    pose_error,
+)
 from assembly.part import load_mesh
 from energies.implicit import MeshImplicit
-from energies.rotations import exp, matrix_from_pose
+from energies.rotations import exp, log, matrix_from_pose
 
 from .cli_helpers import MESHES, assemble
 
@@ -160,3 +168,27 @@ def test_polishing_stops_each_pose_once_it_no_longer_moves():
     # and the queries end once it too has settled
     assert queried[:3] == [2 * len(points), 2 * len(points), len(points)]
     assert len(queried) < 31
+
+
+def test_looking_around_turns_a_pose_about_the_centroid_of_its_points():
+    points = np.random.default_rng(5).normal(size=(200, 3)) + [3.0, -1.0, 2.0]
+    pose = matrix_from_pose(exp(np.array([0.3, -0.2, 0.9])), [1.0, 2.0, -4.0])
+    turned = _around(pose, points)
+    assert turned.shape == (13, 4, 4)
+    np.testing.assert_array_equal(turned[0], pose)
+    angles = [pose_error(other, pose)[0] for other in turned[1:]]
+    np.testing.assert_allclose(angles, LOOK_AROUND_DEG, rtol=1e-9)
+    centre = points.mean(axis=0)
+    moved = turned[:, :3, :3] @ centre + turned[:, :3, 3]
+    np.testing.assert_allclose(moved, np.tile(moved[0], (13, 1)), atol=1e-9)
+    axes = np.array([log(other[:3, :3] @ pose[:3, :3].T) for other in turned[1:]])
+    assert len({tuple(np.round(a, 9)) for a in axes}) == 12
+
+
+def test_distinct_keeps_the_best_of_each_group_of_nearly_equal_poses():
+    turns = np.radians([[0, 0, 0], [0, 0, 0.2], [0, 0, 30], [0, 0, 30.3], [0, 0, 90]])
+    poses = np.stack([matrix_from_pose(exp(t), np.zeros(3)) for t in turns])
+    rms = np.array([2.0, 1.0, 3.0, 2.5, 9.0])
+    np.testing.assert_array_equal(_distinct(poses, rms, np.inf, 0.5), [1, 3, 4])
+    np.testing.assert_array_equal(_distinct(poses, rms, 5.0, 0.5, kept=1), [1])
+    np.testing.assert_array_equal(_distinct(poses, rms, 2.6, 45.0), [1])
