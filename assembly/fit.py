@@ -14,8 +14,9 @@ depend on the starting pose:
    round by a Levenberg-Marquardt vectorized over poses. Where distinct poses tie
    nearly, the search turns each of the best three by 12 degrees in 12 directions and
    halves again, while that finds better poses; the lowest trimmed RMS wins;
-3. the winner is refined on all samples: four iterations up to 10,000 of them, one
-   Gauss-Newton step beyond (a query costs 1 to 2 microseconds a point).
+3. the winner is refined: four iterations on up to 10,000 samples; beyond that, one
+   Gauss-Newton step on all of them (a query costs 1 to 2 microseconds a point), or,
+   for another method, that method on all of them.
 
 Outliers are handled by iteratively reweighted least squares with a robust loss of
 ``energies.losses`` (scale from the data) or by trimming the worst fraction. Where
@@ -29,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from assembly.overlap import TARGET_SAMPLES, OverlapGrid
+from assembly.overlap import OverlapGrid
 from assembly.part import Part
 from assembly.problem import Problem
 from assembly.solvers import solve
@@ -44,6 +45,7 @@ TUNING = {"huber": 1.345, "cauchy": 2.385, "truncated": 3.5}
 DEFAULT_SAMPLES = 10_000
 RANDOM_ROTATIONS = 120
 OVERLAP_SAMPLES = 300  # points that place each candidate rotation (``assembly.overlap``)
+TARGET_SAMPLES = 20_000  # of the target surface, for the overlap grid
 # successive halving of the candidates: (poses kept (None: all), samples, iterations) per round
 SEARCH = ((None, 81, 3), (12, 100, 8), (6, 300, 8), (3, 1000, 5))
 # around each of the best RIVALS nearly equal poses: 13 starts each, then halving again;
@@ -103,10 +105,11 @@ def candidate_poses(part, target, points, seed):
     """``(K, 4, 4)`` starting poses: principal-axis flips and uniformly sampled rotations.
 
     Each rotation is placed by the translation that lays ``points (m, 3)`` (the part's
-    samples) best onto the target's surface (``assembly.overlap``).
+    samples) best onto the target's surface (``assembly.overlap``); where none of them
+    comes near the surface (a part far larger than the target), by the centroids.
     """
-    part_axes = surface_frame(part, 4000, seed)[1]
-    target_axes = surface_frame(target, 4000, seed + 1)[1]
+    part_centre, part_axes = surface_frame(part, 4000, seed)
+    target_centre, target_axes = surface_frame(target, 4000, seed + 1)
     flips = [np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])]
     rotations = [target_axes @ f @ part_axes.T for f in flips]
     rotations += list(Rotation.random(RANDOM_ROTATIONS, random_state=seed).as_matrix())
@@ -114,7 +117,9 @@ def candidate_poses(part, target, points, seed):
     grid = OverlapGrid(_samples(target, TARGET_SAMPLES, seed + 2))
     poses = np.tile(np.eye(4), (len(rotations), 1, 1))
     poses[:, :3, :3] = rotations
-    poses[:, :3, 3] = grid.translations(points[:OVERLAP_SAMPLES], rotations)[0]
+    translations, overlap = grid.translations(points[:OVERLAP_SAMPLES], rotations)
+    centred = target_centre - rotations @ part_centre
+    poses[:, :3, 3] = np.where(overlap[:, None] > 0, translations, centred)
     return poses
 
 
@@ -240,21 +245,23 @@ def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0):
     Returns ``(poses (k, 4, 4) best first, [(rms, pose)] best first, path of the best
     [(4, 4)], iterations)``.
     """
-    args = (implicit, points, loss, trim, floor)
-    poses, rms, full_rms, paths, iterations = _halve(*args, poses, [[p] for p in poses], SEARCH)
+    problem = (implicit, points, loss, trim, floor)
+    poses, rms, full_rms, paths, iterations = _halve(*problem, poses, [[p] for p in poses], SEARCH)
     for _ in range(LOOK_AROUND_PASSES):
         rivals = _distinct(poses, rms, EQUALLY_GOOD * rms.min(), kept=RIVALS)
         if len(rivals) < 2:
             break
-        starts = [_around(poses[k], points[: SEARCH[-1][1]]) for k in rivals]
-        origins = np.repeat(rivals, [len(s) for s in starts])
-        more = _halve(*args, np.concatenate(starts), [paths[k] for k in origins], LOOK_AROUND)
-        best = rms.min()
-        poses, rms, full_rms = (
-            np.concatenate([mine, theirs])
-            for mine, theirs in zip((poses, rms, full_rms), more[:3], strict=True)
+        starts = np.concatenate([_around(poses[k], points[: SEARCH[-1][1]]) for k in rivals])
+        origins = np.repeat(rivals, len(starts) // len(rivals))
+        start_paths = [paths[k] + [start] for k, start in zip(origins, starts, strict=True)]
+        found, found_rms, found_full_rms, found_paths, used = _halve(
+            *problem, starts, start_paths, LOOK_AROUND
         )
-        paths, iterations = paths + more[3], iterations + more[4]
+        best = rms.min()
+        poses = np.concatenate([poses, found])
+        rms = np.concatenate([rms, found_rms])
+        full_rms = np.concatenate([full_rms, found_full_rms])
+        paths, iterations = paths + found_paths, iterations + used
         if rms.min() > (1.0 - LOOK_AROUND_GAIN) * best:
             break
     order = np.argsort(rms)
@@ -262,10 +269,12 @@ def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0):
 
 
 def _halve(implicit, points, loss, trim, floor, poses, paths, rounds):
-    """Rounds of ``(kept, samples, iterations)`` of successive halving from ``poses``.
+    """Rounds of ``(kept, samples, iterations)`` of successive halving from ``poses (K, 4, 4)``.
 
+    ``paths`` holds, for each pose, the list of ``(4, 4)`` poses that led to it.
     Returns ``(poses (k, 4, 4), trimmed rms (k,), rms (k,), paths, iterations)`` of the
-    last round, in no particular order.
+    last round, in no particular order; distances are in target units, over the
+    samples of the last round.
     """
     rms = np.zeros(len(poses))
     iterations = 0
@@ -281,8 +290,9 @@ def _halve(implicit, points, loss, trim, floor, poses, paths, rounds):
 
 
 def _distinct(poses, rms, limit, degrees=DISTINCT_DEG, kept=None):
-    """Indices, best first, of poses with ``rms <= limit``, each more than ``degrees``
-    from every better one chosen; at most ``kept`` of them."""
+    """Indices, best first, of poses ``(K, 4, 4)`` with ``rms (K,) <= limit``, each more
+    than ``degrees`` of rotation from every better one chosen; at most ``kept`` of them.
+    """
     order = np.argsort(rms, kind="stable")
     order = order[rms[order] <= limit]
     rotations = poses[order, :3, :3]

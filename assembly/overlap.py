@@ -16,10 +16,9 @@ import scipy.fft
 from scipy import ndimage
 
 CELLS = 13  # cells across the target's diagonal
-WINDOW = 16  # cells per side of a point set's window, centred on its median; points beyond
-# are left out
+# cells per side of a point set's window, centred on its median; points beyond are left out
+WINDOW = 16
 GRID = 32  # cells per side of the correlation: the target (16 with margins) and a window
-TARGET_SAMPLES = 20_000
 
 
 class OverlapGrid:
@@ -28,6 +27,10 @@ class OverlapGrid:
     Parameters
     ----------
     surface_points : ``(n, 3)`` samples of the target surface, target frame
+
+    Attributes: ``cell``, the side of a cell (target units); ``origin (3,)``, the
+    corner of cell ``(0, 0, 0)`` (target frame); ``spectrum``, the real FFT of the
+    weighted surface cells ``(GRID, GRID, GRID // 2 + 1)``.
     """
 
     def __init__(self, surface_points):
@@ -35,7 +38,7 @@ class OverlapGrid:
         self.origin = surface_points.min(axis=0) - 1.5 * self.cell
         index = np.floor((surface_points - self.origin) / self.cell).astype(np.int64)
         occupied = np.zeros((GRID,) * 3, dtype=np.float32)
-        occupied[tuple(np.clip(index, 0, GRID - 1).T)] = 1.0
+        occupied[tuple(index.T)] = 1.0  # within 1 + CELLS + 1/2 of the origin: no wrap
         near = ndimage.maximum_filter(occupied, size=3, mode="constant")
         self.spectrum = scipy.fft.rfftn(0.5 * (occupied + near), workers=-1)
 
@@ -50,8 +53,11 @@ class OverlapGrid:
         Returns
         -------
         translations : ``(K, 3)`` target frame, so that ``R p + t`` overlaps the surface
-        overlap : ``(K,)`` the points' mean weight there: 1 where all fall in surface cells
+        overlap : ``(K,)`` the mean weight there over all ``m`` points (those outside
+            the window weigh 0): 1 where all fall in surface cells, 0 where none is near
         """
+        if len(points) == 0:
+            raise ValueError("no points to place")
         rotated = np.einsum("kij,mj->kmi", rotations, points)
         corner = np.median(rotated, axis=1) - 0.5 * WINDOW * self.cell
         index = np.floor((rotated - corner[:, None]) / self.cell).astype(np.int64)
@@ -75,7 +81,10 @@ class OverlapGrid:
 
 
 def _subcell(correlation, peak):
-    """Offsets ``(K, 3)`` in cells, within one half, of the parabola through each peak."""
+    """Offsets ``(K, 3)`` in cells, within one half, of the parabola through each peak.
+
+    ``correlation (K, GRID, GRID, GRID)``; ``peak (K, 3)`` integer cells of its maxima.
+    """
     k = np.arange(len(peak))
     offsets = np.zeros(peak.shape)
     for axis in range(3):

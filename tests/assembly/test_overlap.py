@@ -58,3 +58,12 @@ def test_points_far_outside_the_window_are_left_out(tee):
     clean_overlap = grid.translations(points, np.eye(3)[None])[1]
     assert np.linalg.norm(found[0]) < 0.5 * mesh.scale / CELLS
     assert overlap[0] == pytest.approx(clean_overlap[0] * 1000 / 1030, rel=1e-3)
+
+
+def test_a_part_far_larger_than_the_target_overlaps_nowhere_and_no_points_are_refused(tee):
+    mesh, grid = tee
+    points = mesh.sample(500, seed=np.random.default_rng(6)) * 100.0
+    found, overlap = grid.translations(points, np.eye(3)[None])
+    assert overlap[0] == 0.0
+    with pytest.raises(ValueError, match="no points"):
+        grid.translations(np.zeros((0, 3)), np.eye(3)[None])
