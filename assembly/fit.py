@@ -307,17 +307,18 @@ def _distinct(poses, rms, limit, degrees=DISTINCT_DEG, kept=None):
     return order[np.array(chosen, dtype=np.int64)]
 
 
+_GOLDEN = (1.0 + np.sqrt(5.0)) / 2.0
+_ICOSAHEDRON = np.array(  # unit vectors to the 12 vertices
+    [[0, a, b * _GOLDEN] for a in (-1, 1) for b in (-1, 1)]
+    + [[a, b * _GOLDEN, 0] for a in (-1, 1) for b in (-1, 1)]
+    + [[a * _GOLDEN, 0, b] for a in (-1, 1) for b in (-1, 1)]
+) / np.sqrt(1.0 + _GOLDEN**2)
+
+
 def _around(pose, points):
     """``(13, 4, 4)``: the pose, and the pose turned by ``LOOK_AROUND_DEG`` about each of
     the 12 icosahedron directions through the centroid of the moved ``points (m, 3)``."""
-    golden = (1.0 + np.sqrt(5.0)) / 2.0
-    directions = np.array(
-        [[0, a, b * golden] for a in (-1, 1) for b in (-1, 1)]
-        + [[a, b * golden, 0] for a in (-1, 1) for b in (-1, 1)]
-        + [[a * golden, 0, b] for a in (-1, 1) for b in (-1, 1)],
-        dtype=float,
-    )
-    turns = exp(directions / np.linalg.norm(directions[0]) * np.radians(LOOK_AROUND_DEG))
+    turns = exp(_ICOSAHEDRON * np.radians(LOOK_AROUND_DEG))
     centre = pose[:3, :3] @ points.mean(axis=0) + pose[:3, 3]
     out = np.tile(pose, (len(turns) + 1, 1, 1))
     out[1:, :3, :3] = turns @ pose[:3, :3]
@@ -454,14 +455,11 @@ def _equally_good(candidates, slack):
     an exact copy the best fits to roundoff while a symmetric pose differs by the
     tessellation.
     """
-    chosen = []
-    best_rms = candidates[0][0]
-    for rms, pose in candidates:
-        if rms > EQUALLY_GOOD * best_rms + slack:
-            continue
-        if all(rotation_angle_deg(pose, other) > DISTINCT_DEG for other, _ in chosen):
-            chosen.append((pose, rms))
-    return chosen
+    rms = np.array([value for value, _ in candidates])
+    poses = np.array([pose for _, pose in candidates])
+    close = np.flatnonzero(rms <= EQUALLY_GOOD * rms[0] + slack)
+    chosen = close[_distinct(poses[close], np.arange(close.size), np.inf)]
+    return [(poses[k], rms[k]) for k in chosen]
 
 
 def pose_error(estimate, truth):

@@ -53,14 +53,14 @@ def motion(rng, degrees, size):
     return matrix_from_pose(exp(axis * np.radians(degrees)), rng.normal(size=3) * 0.05 * size)
 
 
-def scan(target, truth, count, noise, rng, clean=False):
-    """``count`` noisy points of the target surface, in the part frame ``truth^-1``;
-    with ``clean``, also the points before the noise and their normals, target frame."""
+def scan(target, truth, count, noise, rng):
+    """``count`` noisy points of the target surface, in the part frame ``truth^-1``, and
+    the points before the noise with their normals, in the target frame."""
     exact, faces = target.sample(count, return_index=True, seed=rng)
     points = exact + rng.normal(size=(count, 3)) * noise
     inverse = np.linalg.inv(truth)
     moved = points @ inverse[:3, :3].T + inverse[:3, 3]
-    return (moved, exact, target.face_normals[faces]) if clean else moved
+    return moved, exact, target.face_normals[faces]
 
 
 def rotation_bound(points, normals, noise):
@@ -158,7 +158,7 @@ def main():
                 rng = np.random.default_rng(count + repeat)
                 truth = motion(rng, 10.0, target.scale)
                 noise = 0.001 * target.scale
-                points, exact, normals = scan(target, truth, count, noise, rng, clean=True)
+                points, exact, normals = scan(target, truth, count, noise, rng)
                 bounds.append(rotation_bound(exact, normals, noise))
                 for method, run in peers[name].methods:
                     if rows[method] and rows[method][0][3] > args.budget:
@@ -206,7 +206,7 @@ def main():
             for seed in range(args.seeds):
                 rng = np.random.default_rng(1000 * degrees + seed)
                 truth = motion(rng, degrees, target.scale)
-                points = scan(target, truth, 2000, 0.001 * target.scale, rng)
+                points = scan(target, truth, 2000, 0.001 * target.scale, rng)[0]
                 for k, (_, run) in enumerate(methods):
                     wins[k] += pose_error(run(points)[0], truth)[0] < 1.0
             print(
