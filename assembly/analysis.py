@@ -162,15 +162,15 @@ def diagnose(problem, state, tolerance=1e-10):
     scale = problem.variable_scale()
     dense = jacobian.toarray() * scale
     basis = null_space(dense)
-    instances = problem.instances()
-    labels = [problem.bindings[b].label for b, _ in instances]
-    redundant = [
-        Finding(labels[i], *instances[i]) for i in redundant_instances(dense, owner, len(instances))
-    ]
-    residuals = np.concatenate(problem.instance_residuals(state) or [np.zeros(0)])
+    which, instance = problem.instances()
+    labels = [problem.bindings[b].label for b in which]
+    found = redundant_instances(dense, owner, len(which))
+    redundant = [Finding(labels[i], int(which[i]), int(instance[i])) for i in found]
+    per_binding = problem.instance_residuals(state)
+    residuals = np.array([per_binding[b][i] for b, i in zip(which, instance, strict=True)])
     limit = max(np.sqrt(tolerance), 1e-9)
     conflicting = [
-        Finding(labels[i], *instances[i], residual=float(residuals[i]))
+        Finding(labels[i], int(which[i]), int(instance[i]), residual=float(residuals[i]))
         for i in np.argsort(-residuals, kind="stable")
         if residuals[i] > limit
     ]

@@ -56,12 +56,11 @@ def prepare(spec_path, method=None, snap=None):
     spec = load_spec(spec_path)
     name, solver, where = _method(spec, method)
     distance = snap if snap is not None else spec.solver.get("snap", 0.0)
-    snapped = snap_mates(spec, distance) if distance > 0 else []
-    for constraint in snapped:
-        spec.add(constraint)
-    problem, slots = build_problem(spec)
+    for entry, place in snap_mates(spec, distance) if distance > 0 else []:
+        spec.add(entry, place, snapped=True)
+    problem, placement = build_problem(spec)
     _check_hard(spec, problem, solver, name, where)
-    return spec, problem, slots, name
+    return spec, problem, placement, name
 
 
 def _progress(stream):
@@ -82,14 +81,14 @@ def _progress(stream):
     return callback
 
 
-def constraint_report(spec, slots, residuals, limit):
+def constraint_report(spec, placement, residuals, limit):
     out = []
-    for constraint, binding in zip(spec.constraints, slots, strict=True):
+    worst = placement.residuals(residuals).tolist()
+    for constraint, residual in zip(spec.constraints, worst, strict=True):
         entry = {"type": constraint.type}
         for key in ("a", "b", "point", "surface", "part", "target"):
             if key in constraint.keys and not isinstance(constraint.keys[key], list):
                 entry[key] = constraint.keys[key]
-        residual = float(residuals[binding].max(initial=0.0))
         entry.update(residual=residual, satisfied=bool(residual <= limit))
         if constraint.hard:
             entry["hard"] = True
@@ -99,9 +98,9 @@ def constraint_report(spec, slots, residuals, limit):
     return out
 
 
-def report_of(spec, problem, slots, result, tolerance):
+def report_of(spec, problem, placement, result, tolerance):
     limit = max(np.sqrt(tolerance), 1e-9)
-    constraints = constraint_report(spec, slots, result.residuals, limit)
+    constraints = constraint_report(spec, placement, result.residuals, limit)
     status = result.status
     if status == "converged" and not all(c["satisfied"] for c in constraints):
         status = "not_converged"
@@ -122,8 +121,14 @@ def report_of(spec, problem, slots, result, tolerance):
         diagnosis = diagnose(problem, result.state, tolerance)
         report["dof"] = {p.part: p.count for p in diagnosis.parts}
         report["dof_description"] = [p.describe() for p in diagnosis.parts if p.count]
-        report["redundant"] = [f"{f.label}" for f in diagnosis.redundant]
+        report["redundant"] = [_label(spec, placement, f) for f in diagnosis.redundant]
     return report
+
+
+def _label(spec, placement, finding):
+    """``constraints[i] type`` of the constraint a diagnostic finding is about."""
+    constraint = spec.constraints[placement.constraint_of[finding.binding][finding.instance]]
+    return f"{constraint.where} {constraint.type}"
 
 
 def summary(report):
@@ -147,13 +152,13 @@ def summary(report):
 
 
 def command_run(args, render_default=False, animate_default=False):
-    spec, problem, slots, method = prepare(args.spec, args.method, args.snap)
+    spec, problem, placement, method = prepare(args.spec, args.method, args.snap)
     tolerance = float(spec.solver.get("tolerance", 1e-10))
     options = {"tolerance": tolerance, "callback": _progress(sys.stderr)}
     if "max_iterations" in spec.solver:
         options["max_iterations"] = int(spec.solver["max_iterations"])
     result = solve(problem, method, **options)
-    report = report_of(spec, problem, slots, result, tolerance)
+    report = report_of(spec, problem, placement, result, tolerance)
     out = Path(args.output)
     write_outputs(out, result.poses, report, spec.parts)
     if args.render or render_default:
@@ -174,7 +179,7 @@ def command_run(args, render_default=False, animate_default=False):
 
 
 def command_check(args):
-    spec, problem, slots, method = prepare(args.spec, args.method, args.snap)
+    spec, problem, placement, method = prepare(args.spec, args.method, args.snap)
     state = problem.initial_state()
     diagnosis = diagnose(problem, state)
     print(
@@ -186,7 +191,7 @@ def command_check(args):
         if freedom.count:
             print(f"  {freedom.describe()}")
     for finding in diagnosis.redundant:
-        print(f"  redundant: {finding.label}")
+        print(f"  redundant: {_label(spec, placement, finding)}")
     return 0
 
 

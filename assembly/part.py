@@ -1,19 +1,31 @@
 """Rigid parts: a mesh in part coordinates, named features and a pose."""
 
-import functools
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import trimesh
 
 from energies.implicit import MeshImplicit
-from energies.rotations import pose_from_matrix
 from energies.surfaces import unit
 
+_IMPLICITS = {}  # id(mesh) -> (weak reference to the mesh, its MeshImplicit)
 
-@dataclass(frozen=True)
-class Port:
+
+def implicit_of(mesh):
+    """The signed distance function of a mesh, built on first use and shared by every
+    part that holds the same mesh object (which must then not be modified)."""
+    key = id(mesh)
+    found = _IMPLICITS.get(key)
+    if found is None or found[0]() is not mesh:
+        found = (weakref.ref(mesh, lambda _: _IMPLICITS.pop(key, None)), MeshImplicit(mesh))
+        _IMPLICITS[key] = found
+    return found[1]
+
+
+class Port(NamedTuple):
     """A connection frame in part coordinates.
 
     ``origin (3,)``; ``axis (3,)`` unit, pointing out of the part; ``up (3,)`` unit and
@@ -43,7 +55,8 @@ class Part:
     ----------
     name : str
     mesh : trimesh.Trimesh in part coordinates; never moved, the pose is separate.
-    world_from_part : (4, 4) float, the initial pose.
+        Parts may share one mesh object (a spec's parts that name one file do).
+    world_from_part : (4, 4) float, the initial pose (checked by ``Problem``).
     fixed : bool, a fixed part never moves and has no unknowns.
     ports, points, surfaces : named features in part coordinates. ``surfaces`` holds
         parametric surfaces of ``energies.surfaces``; the whole mesh surface is always
@@ -58,25 +71,21 @@ class Part:
     points: dict = field(default_factory=dict)
     surfaces: dict = field(default_factory=dict)
 
-    def __post_init__(self):
-        self.world_from_part = np.asarray(self.world_from_part, dtype=float)
-        pose_from_matrix(self.world_from_part)
-
     @classmethod
     def from_file(cls, name, path, **kwargs):
         """Load the mesh of a file as one mesh (a multi-body file is concatenated)."""
         mesh = load_mesh(path)
         return cls(name=name, mesh=mesh, **kwargs)
 
-    @functools.cached_property
+    @property
     def implicit(self):
         """The mesh's signed distance function, its tree built on first use only."""
-        return MeshImplicit(self.mesh)
+        return implicit_of(self.mesh)
 
-    @functools.cached_property
+    @property
     def size(self):
         """Length of the mesh's bounding box diagonal, in the mesh's units."""
-        return float(np.linalg.norm(np.ptp(self.mesh.vertices, axis=0))) or 1.0
+        return float(self.mesh.scale) or 1.0
 
     def surface(self, name):
         """A named surface; ``"mesh"`` is the mesh's implicit function."""

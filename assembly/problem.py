@@ -13,13 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from energies.rotations import (
-    POSE_SIZE,
-    left_jacobian,
-    matrix_from_pose,
-    pose_from_matrix,
-    retract,
-)
+from energies.rotations import POSE_SIZE, left_jacobian, orthonormalize, pose_from_matrix, retract
 
 UV_SIZE = 2
 
@@ -64,6 +58,7 @@ class Binding:
     sqrt_weight: np.ndarray  # (m, 1)
     hard: bool
     label: str
+    order: np.ndarray  # (m,) keys by which rows are stacked
 
 
 class Problem:
@@ -71,21 +66,31 @@ class Problem:
 
     Parameters
     ----------
-    parts : sequence of ``assembly.part.Part``; their ``world_from_part`` is the start.
+    parts : sequence of ``assembly.part.Part``.
+    world_from_part : (P, 4, 4) float, the start pose of every part in order; by
+        default each part's own ``world_from_part``. Checked as rigid transforms here,
+        all at once.
     """
 
-    def __init__(self, parts):
+    def __init__(self, parts, world_from_part=None):
         self.parts = list(parts)
-        self.index = {part.name: i for i, part in enumerate(self.parts)}
+        self.names = [part.name for part in self.parts]
+        self.index = {name: i for i, name in enumerate(self.names)}
         if len(self.index) != len(self.parts):
             raise ValueError("part names must be unique")
         self.world = len(self.parts)
-        free = [i for i, part in enumerate(self.parts) if not part.fixed]
-        self.free_parts = np.array(free, dtype=np.int64)
+        self.fixed = np.array([part.fixed for part in self.parts], dtype=bool)
+        self.free_parts = np.flatnonzero(~self.fixed)
         self.pose_column = np.full(len(self.parts) + 1, -1, dtype=np.int64)
-        self.pose_column[self.free_parts] = POSE_SIZE * np.arange(len(free))
+        self.pose_column[self.free_parts] = POSE_SIZE * np.arange(len(self.free_parts))
+        if world_from_part is None:
+            world_from_part = [part.world_from_part for part in self.parts]
+        start = np.asarray(world_from_part, dtype=float).reshape(-1, 4, 4)
+        self._start_rotations, self._start_translations = poses_from_matrices(start)
+        self.sizes = np.array([part.size for part in self.parts], dtype=float)
         self.bindings = []
         self._uv_start = []
+        self._layouts = {}
 
     @property
     def pose_size(self):
@@ -96,17 +101,22 @@ class Problem:
         """Number of unknowns."""
         return self.pose_size + UV_SIZE * len(self._uv_start)
 
-    def add(self, term, parts, weight=1.0, hard=False, uv=(), label=None):
+    def add(self, term, parts, weight=1.0, hard=False, uv=(), label=None, order=None):
         """Bind a term to parts.
 
         Parameters
         ----------
         term : a term of ``energies.terms`` with ``count`` instances.
         parts : one entry per side of the term: a part name (every instance), ``None``
-            (the world frame), or a sequence of ``count`` names.
+            (the world frame), a sequence of ``count`` names, or a ``(count,)`` int array
+            of part indices (``problem.world`` for the world frame).
         weight : float or (count,) floats, the energy weight of each instance.
         hard : enforce exactly (methods that take hard constraints) instead of weighting.
         uv : one ``(count, 2)`` array of starting surface parameters per uv side.
+        label : the name of the term in diagnostics.
+        order : float or (count,) floats: the rows of all terms are stacked by this key
+            (ties in the order the instances were added); by default after every
+            instance added before.
         """
         if len(parts) != len(term.sides):
             raise ValueError(f"the term has sides {term.sides}, got {len(parts)} parts")
@@ -120,6 +130,8 @@ class Problem:
         weight = np.broadcast_to(np.asarray(weight, dtype=float), (term.count,))
         if np.any(weight < 0) or not np.all(np.isfinite(weight)):
             raise ValueError("weights must be finite and non-negative")
+        if order is None:
+            order = len(self.bindings)
         binding = Binding(
             term,
             sides,
@@ -127,8 +139,10 @@ class Problem:
             np.sqrt(weight)[:, None],
             bool(hard),
             label or type(term).__name__,
+            np.broadcast_to(np.asarray(order, dtype=float), (term.count,)),
         )
         self.bindings.append(binding)
+        self._layouts.clear()
         return binding
 
     def _side(self, entry, count):
@@ -136,19 +150,21 @@ class Problem:
             return self.world
         if isinstance(entry, str):
             return self.index[entry]
-        indices = np.array([self.world if e is None else self.index[e] for e in entry])
+        if isinstance(entry, np.ndarray) and entry.dtype.kind in "iu":
+            indices = entry.astype(np.int64)
+        else:
+            indices = np.array([self.world if e is None else self.index[e] for e in entry])
         if indices.shape != (count,):
-            raise ValueError(f"expected {count} part names, got {len(indices)}")
+            raise ValueError(f"expected {count} parts, got {len(indices)}")
+        if np.any((indices < 0) | (indices > self.world)):
+            raise ValueError("part indices out of range")
         return int(indices[0]) if np.all(indices == indices[0]) else indices
 
     # states
 
     def initial_state(self):
-        rotations = np.empty((len(self.parts) + 1, 3, 3))
-        translations = np.zeros((len(self.parts) + 1, 3))
-        for i, part in enumerate(self.parts):
-            rotations[i], translations[i] = pose_from_matrix(part.world_from_part)
-        rotations[-1] = np.eye(3)
+        rotations = np.concatenate([self._start_rotations, np.eye(3)[None]])
+        translations = np.concatenate([self._start_translations, np.zeros((1, 3))])
         uv = np.array(self._uv_start, dtype=float).reshape(-1, UV_SIZE)
         return State(rotations, translations, uv)
 
@@ -192,56 +208,89 @@ class Problem:
     def has_hard(self):
         return any(b.hard for b in self.bindings)
 
+    def world_from_part(self, state):
+        """``(P, 4, 4)``: ``world_from_part`` of every part in order, fixed ones too."""
+        out = np.zeros((len(self.parts), 4, 4))
+        out[:, :3, :3] = state.rotations[: self.world]
+        out[:, :3, 3] = state.translations[: self.world]
+        out[:, 3, 3] = 1.0
+        return out
+
     def poses(self, state):
         """``{part name: world_from_part (4, 4)}`` of every part, fixed ones too."""
-        return {
-            part.name: matrix_from_pose(state.rotations[i], state.translations[i])
-            for i, part in enumerate(self.parts)
-        }
+        return dict(zip(self.names, self.world_from_part(state), strict=True))
 
     def variable_scale(self):
         """Typical size of each unknown: the part's size for translations, 1 for the rest."""
         scale = np.ones(self.size)
-        sizes = np.array([self.parts[i].size for i in self.free_parts])
-        scale[: self.pose_size].reshape(-1, POSE_SIZE)[:, :3] = sizes[:, None]
+        scale[: self.pose_size].reshape(-1, POSE_SIZE)[:, :3] = self.sizes[self.free_parts, None]
         return scale
 
     def column_names(self):
         """A readable name per unknown, e.g. ``elbow.tx`` or ``uv3.u``."""
         names = []
         for i in self.free_parts:
-            names += [f"{self.parts[i].name}.{c}" for c in ("tx", "ty", "tz", "rx", "ry", "rz")]
+            names += [f"{self.names[i]}.{c}" for c in ("tx", "ty", "tz", "rx", "ry", "rz")]
         for k in range(len(self._uv_start)):
             names += [f"uv{k}.u", f"uv{k}.v"]
         return names
 
     # evaluation
 
-    def _evaluate(self, binding, state):
+    def _arguments(self, binding, state):
         poses = [(state.rotations[s], state.translations[s]) for s in binding.sides]
-        uv = [state.uv[block] for block in binding.uv_blocks]
-        return binding.term.evaluate(poses, uv)
+        return poses, [state.uv[block] for block in binding.uv_blocks]
 
-    def _stack(self, bindings, state, clamp):
-        """Stacked scaled values and their Jacobian over some bindings."""
-        values, triplets, first_row = [], [], 0
-        for binding in bindings:
-            evaluation = self._evaluate(binding, state)
-            c = evaluation.values
+    def _layout(self, bindings):
+        """Row starts ``(m,)`` of each binding's instances, stacked by their ``order``, and
+        the row count; also the binding index and instance of each stacked instance."""
+        key = tuple(id(b) for b in bindings)
+        if key not in self._layouts:
+            counts = np.array([b.term.count for b in bindings], dtype=np.int64)
+            sizes = np.repeat([b.term.size for b in bindings], counts).astype(np.int64)
+            order = np.concatenate([b.order for b in bindings] or [np.zeros(0)])
+            ranked = np.argsort(order, kind="stable")
+            starts = np.empty(order.size, dtype=np.int64)
+            starts[ranked] = np.cumsum(sizes[ranked]) - sizes[ranked]
+            split = np.cumsum(counts)[:-1]
+            which = np.repeat(np.arange(len(bindings)), counts)[ranked]
+            instance = (np.arange(order.size) - np.repeat(np.cumsum(counts) - counts, counts))[
+                ranked
+            ]
+            per_binding = np.split(starts, split) if bindings else []
+            self._layouts[key] = (per_binding, int(sizes.sum()), which, instance)
+        return self._layouts[key]
+
+    def _stack(self, bindings, state, clamp, jacobian=True, weighted=True):
+        """Stacked values (and their Jacobian) over some bindings, scaled by the square
+        roots of their weights where ``weighted``."""
+        starts, n_rows, _, _ = self._layout(bindings)
+        residual = np.empty(n_rows)
+        triplets = []
+        for binding, first in zip(bindings, starts, strict=True):
+            poses, uv = self._arguments(binding, state)
+            if jacobian:
+                evaluation = binding.term.evaluate(poses, uv)
+                c = evaluation.values
+            else:
+                c = binding.term.values(poses, uv)
             m, k = c.shape
-            scale = np.broadcast_to(binding.sqrt_weight, c.shape)
+            scale = np.broadcast_to(binding.sqrt_weight if weighted else 1.0, c.shape)
             if clamp and binding.term.inequality:
                 scale = np.where(c < 0, scale, 0.0)
-            values.append((scale * c).ravel())
-            rows = (first_row + np.arange(m * k)).reshape(m, k)
+            rows = first[:, None] + np.arange(k)
+            residual[rows] = scale * c
+            if not jacobian:
+                continue
             columns = [self.pose_column[side] for side in binding.sides] + [
                 self.pose_size + UV_SIZE * block for block in binding.uv_blocks
             ]
             blocks = list(evaluation.pose_jacobians) + list(evaluation.uv_jacobians)
             for cols, block in zip(columns, blocks, strict=True):
                 triplets.append(_triplets(rows, cols, block * scale[:, :, None]))
-            first_row += m * k
-        return _assemble(values, triplets, first_row, self.size)
+        if not jacobian:
+            return residual
+        return residual, _assemble(triplets, n_rows, self.size)
 
     def soft(self):
         return [b for b in self.bindings if not b.hard]
@@ -254,7 +303,8 @@ class Problem:
         return self._stack(self.soft(), state, clamp=True)
 
     def residual(self, state):
-        return self.evaluate(state)[0]
+        """The weighted soft residual ``r (N,)`` alone, without the Jacobian."""
+        return self._stack(self.soft(), state, clamp=True, jacobian=False)
 
     def jacobian(self, state):
         return self.evaluate(state)[1]
@@ -267,16 +317,16 @@ class Problem:
         r, jac = self.evaluate(state)
         return 2.0 * (jac.T @ r)
 
-    def constraints(self, state):
-        """Hard constraints at a state (weights do not apply to them)."""
+    def constraints(self, state, jacobian=True):
+        """Hard constraints at a state (weights do not apply to them).
+
+        With ``jacobian=False`` only the values, as ``Constraints`` with empty Jacobians.
+        """
         parts = {}
         for inequality in (False, True):
             chosen = [b for b in self.hard() if b.term.inequality == inequality]
-            unweighted = [
-                Binding(b.term, b.sides, b.uv_blocks, np.ones_like(b.sqrt_weight), True, b.label)
-                for b in chosen
-            ]
-            parts[inequality] = self._stack(unweighted, state, clamp=False)
+            stacked = self._stack(chosen, state, clamp=False, jacobian=jacobian, weighted=False)
+            parts[inequality] = stacked if jacobian else (stacked, None)
         return Constraints(*parts[False], *parts[True])
 
     def rows(self, state):
@@ -286,35 +336,43 @@ class Problem:
         (N, n) CSR, owner (N,))`` with ``owner`` the index of each row's instance in
         ``instances()``.
         """
-        unit = [
-            Binding(b.term, b.sides, b.uv_blocks, np.ones_like(b.sqrt_weight), b.hard, b.label)
-            for b in self.bindings
-        ]
-        values, jacobian = self._stack(unit, state, clamp=True)
-        owner = np.concatenate(
-            [np.repeat(np.arange(b.term.count), b.term.size) for b in self.bindings]
-            or [np.zeros(0, np.int64)]
-        )
-        offsets = np.cumsum([0] + [b.term.count for b in self.bindings])[:-1]
-        binding_of_row = np.concatenate(
-            [np.full(b.term.count * b.term.size, k) for k, b in enumerate(self.bindings)]
-            or [np.zeros(0, np.int64)]
-        )
-        return values, jacobian, offsets[binding_of_row] + owner if owner.size else owner
+        values, jacobian = self._stack(self.bindings, state, clamp=True, weighted=False)
+        _, _, which, _ = self._layout(self.bindings)
+        sizes = np.array([b.term.size for b in self.bindings], dtype=np.int64)[which]
+        owner = np.repeat(np.arange(which.size), sizes)
+        return values, jacobian, owner
 
     def instances(self):
-        """``(binding index, instance index)`` of every constraint instance, in row order."""
-        return [(k, i) for k, b in enumerate(self.bindings) for i in range(b.term.count)]
+        """``(binding index (K,), instance index (K,))`` of every instance, in row order."""
+        _, _, which, instance = self._layout(self.bindings)
+        return which, instance
 
     def instance_residuals(self, state):
         """Per binding, the norm ``|c|`` of each instance (violation for inequalities)."""
         out = []
         for binding in self.bindings:
-            c = self._evaluate(binding, state).values
+            c = binding.term.values(*self._arguments(binding, state))
             if binding.term.inequality:
                 c = np.minimum(c, 0.0)
             out.append(np.linalg.norm(c, axis=1))
         return out
+
+
+def poses_from_matrices(world_from_part):
+    """``(R (P, 3, 3), t (P, 3))`` of rigid transforms ``(P, 4, 4)``, all checked at once.
+
+    Raises ValueError naming the first that is not rigid.
+    """
+    m = np.asarray(world_from_part, dtype=float).reshape(-1, 4, 4)
+    rotation = m[:, :3, :3]
+    bottom = np.abs(m[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1, initial=0.0) > 1e-9
+    gram = np.abs(rotation @ np.swapaxes(rotation, 1, 2) - np.eye(3)).max(axis=(1, 2), initial=0.0)
+    bad = bottom | ~(gram <= 1e-6) | ~(np.linalg.det(rotation) > 0)
+    if bad.any():
+        first = int(np.argmax(bad))
+        pose_from_matrix(m[first])
+        raise ValueError(f"transform {first} is not rigid")
+    return orthonormalize(rotation), m[:, :3, 3].copy()
 
 
 def _triplets(rows, cols, block):
@@ -332,12 +390,10 @@ def _triplets(rows, cols, block):
     return r.ravel(), c.ravel(), np.ascontiguousarray(block).ravel()
 
 
-def _assemble(values, triplets, n_rows, n_cols):
-    residual = np.concatenate(values) if values else np.zeros(0)
+def _assemble(triplets, n_rows, n_cols):
     if triplets:
         rows, cols, data = (np.concatenate(parts) for parts in zip(*triplets, strict=True))
     else:
         rows = cols = np.empty(0, np.int64)
         data = np.empty(0)
-    jacobian = sp.csr_matrix((data, (rows, cols)), shape=(n_rows, n_cols))
-    return residual, jacobian
+    return sp.csr_matrix((data, (rows, cols)), shape=(n_rows, n_cols))

@@ -3,8 +3,6 @@
 import numpy as np
 from scipy.spatial import cKDTree
 
-from assembly.spec import Constraint
-
 OPPOSED_WITHIN_DEG = 30.0
 
 
@@ -12,8 +10,8 @@ def snap_mates(spec, distance):
     """Mates for port pairs within ``distance`` whose axes are within 30 degrees of opposed.
 
     Ports already used by a listed mate are left out; each port takes at most one
-    partner, the nearest pairs first. Returns the new ``Constraint`` entries; add them
-    with ``spec.add``.
+    partner, the nearest pairs first. Returns the new mates as ``(entry, where)`` pairs,
+    entries as a spec file gives them; add them with ``spec.add(entry, where, snapped=True)``.
     """
     used = {c.keys[s] for c in spec.constraints if c.type == "mate" for s in ("a", "b")}
     names, origins, axes, owners = [], [], [], []
@@ -42,7 +40,5 @@ def snap_mates(spec, distance):
         if a in taken or b in taken:
             continue
         taken.update((a, b))
-        mates.append(
-            Constraint("mate", {"a": names[a], "b": names[b]}, f"snap[{len(mates)}]", snapped=True)
-        )
+        mates.append(({"type": "mate", "a": names[a], "b": names[b]}, f"snap[{len(mates)}]"))
     return mates

@@ -5,7 +5,8 @@ poses of its ``sides`` (for example ``("a", "b")``) and, on some terms, surface
 parameters ``(u, v)`` of its ``uv_sides``. ``evaluate`` is given, per side, the
 rotations ``(m, 3, 3)`` and translations ``(m, 3)`` of the ``world_from_part`` poses
 (arrays that broadcast to ``m`` instances are fine) and, per uv side, ``uv (m, 2)``;
-it returns an ``Evaluation``:
+``values`` takes the same and returns the constraint values ``(m, size)`` alone, for
+line searches and trial steps; ``evaluate`` returns an ``Evaluation``:
 
 - ``values (m, size)``: the constraint function ``c``;
 - ``pose_jacobians``: one ``(m, size, 6)`` block per side, by the increment
@@ -22,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from energies.implicit import MeshImplicit
 from energies.rotations import direction_jacobian, point_jacobian, skew
 
 
@@ -101,6 +103,10 @@ class PointToFixed:
         self.count = len(self.points)
         self.targets = _rows(targets, self.count)
 
+    def values(self, poses, uv=()):
+        ((ra, ta),) = poses
+        return _points(ra, ta, self.points)[0] - self.targets
+
     def evaluate(self, poses, uv=()):
         ((ra, ta),) = poses
         xa, oa = _points(ra, ta, self.points)
@@ -119,6 +125,10 @@ class PointToPoint:
         self.points_a = np.asarray(points_a, dtype=float).reshape(-1, 3)
         self.count = len(self.points_a)
         self.points_b = _rows(points_b, self.count)
+
+    def values(self, poses, uv=()):
+        (ra, ta), (rb, tb) = poses
+        return _points(ra, ta, self.points_a)[0] - _points(rb, tb, self.points_b)[0]
 
     def evaluate(self, poses, uv=()):
         (ra, ta), (rb, tb) = poses
@@ -153,6 +163,17 @@ class Mate:
             self.ups_b = _perpendicular(_rows(ups_b, m), self.axes_b)
             theta = np.broadcast_to(np.asarray(twists, dtype=float), (m,))[:, None]
             self.targets_a = np.cos(theta) * ups_a + np.sin(theta) * np.cross(self.axes_a, ups_a)
+
+    def values(self, poses, uv=()):
+        (ra, ta), (rb, tb) = poses
+        m = self.count
+        values = [
+            _points(ra, ta, self.origins_a)[0] - _points(rb, tb, self.origins_b)[0],
+            _directions(ra, self.axes_a, m) + _directions(rb, self.axes_b, m),
+        ]
+        if self.twisted:
+            values.append(_directions(rb, self.ups_b, m) - _directions(ra, self.targets_a, m))
+        return np.concatenate(values, axis=1)
 
     def evaluate(self, poses, uv=()):
         (ra, ta), (rb, tb) = poses
@@ -198,6 +219,12 @@ class AxisParallel:
         self.count = len(self.axes_a)
         self.axes_b = _unit_rows(axes_b, self.count)
 
+    def values(self, poses, uv=()):
+        (ra, _), (rb, _) = poses
+        return np.cross(
+            _directions(ra, self.axes_a, self.count), _directions(rb, self.axes_b, self.count)
+        )
+
     def evaluate(self, poses, uv=()):
         (ra, _), (rb, _) = poses
         na = _directions(ra, self.axes_a, self.count)
@@ -226,7 +253,12 @@ class Distance:
         self.points_a = np.asarray(points_a, dtype=float).reshape(-1, 3)
         self.count = len(self.points_a)
         self.points_b = _rows(points_b, self.count)
-        self.values = np.broadcast_to(np.asarray(values, dtype=float), (self.count,))
+        self.lengths = np.broadcast_to(np.asarray(values, dtype=float), (self.count,))
+
+    def values(self, poses, uv=()):
+        (ra, ta), (rb, tb) = poses
+        d = _points(ra, ta, self.points_a)[0] - _points(rb, tb, self.points_b)[0]
+        return (np.linalg.norm(d, axis=1) - self.lengths)[:, None]
 
     def evaluate(self, poses, uv=()):
         (ra, ta), (rb, tb) = poses
@@ -239,7 +271,7 @@ class Distance:
         )
         row = direction[:, None, :]
         return Evaluation(
-            (length - self.values)[:, None],
+            (length - self.lengths)[:, None],
             (row @ point_jacobian(oa), -(row @ point_jacobian(ob))),
         )
 
@@ -262,6 +294,11 @@ class PointOnSurface:
         self.count = len(self.points)
         self.implicit = implicit
         self.offset = float(offset)
+
+    def values(self, poses, uv=()):
+        (ra, ta), (rb, tb) = poses
+        local, _ = _to_frame(rb, tb, _points(ra, ta, self.points)[0])
+        return (self.implicit(local)[0] - self.offset)[:, None]
 
     def evaluate(self, poses, uv=()):
         (ra, ta), (rb, tb) = poses
@@ -301,9 +338,25 @@ class SurfaceContact:
         self.surface_b = surface_b
         self.count = count
         self.normal_scale = float(np.sqrt(normal_weight))
-        self.on_mesh = hasattr(surface_b, "query")
+        self.on_mesh = isinstance(surface_b, MeshImplicit)
         self.uv_sides = ("a",) if self.on_mesh else ("a", "b")
         self.size = 4 if self.on_mesh else 6
+
+    def values(self, poses, uv):
+        (ra, ta), (rb, tb) = poses
+        m, s = self.count, self.normal_scale
+        sample_a = self.surface_a.evaluate(uv[0])
+        pa = _points(ra, ta, sample_a.point)[0]
+        na = _directions(ra, sample_a.normal, m)
+        if self.on_mesh:
+            local, _ = _to_frame(rb, tb, pa)
+            query = self.surface_b.query(local)
+            nb = _directions(rb, query.normal, m)
+            return np.concatenate([query.value[:, None], s * (na + nb)], axis=1)
+        sample_b = self.surface_b.evaluate(uv[1])
+        pb = _points(rb, tb, sample_b.point)[0]
+        nb = _directions(rb, sample_b.normal, m)
+        return np.concatenate([pa - pb, s * (na + nb)], axis=1)
 
     def evaluate(self, poses, uv):
         (ra, ta), (rb, tb) = poses
@@ -340,16 +393,3 @@ class SurfaceContact:
         jac_b = np.concatenate([jac_b_distance, s * direction_jacobian(nb)], axis=1)
         uv_a = np.concatenate([gradient[:, None, :] @ pa_uv, s * na_uv], axis=1)
         return Evaluation(values, (jac_a, jac_b), (uv_a,))
-
-
-ENERGIES = {
-    "point_to_fixed": PointToFixed,
-    "point_to_point": PointToPoint,
-    "mate": Mate,
-    "point_on_surface": PointOnSurface,
-    "surface_contact": SurfaceContact,
-    "fit": PointOnSurface,
-    "no_penetration": NoPenetration,
-    "axis_parallel": AxisParallel,
-    "distance": Distance,
-}

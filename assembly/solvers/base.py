@@ -4,6 +4,7 @@ A solver has ``init_state(problem, state, options) -> Iterate`` and
 ``update(problem, iterate, options) -> Iterate``; ``run`` drives any of them with one
 stopping test, one history and one callback. Problems are least-squares problems with
 a retraction: ``initial_state()``, ``size``, ``evaluate(state) -> (r, J)``,
+``residual(state) -> r`` (the values alone, for trial steps),
 ``retract(state, delta)``, ``variable_scale()``, ``instance_residuals(state)``, and for
 hard constraints ``has_hard`` and ``constraints(state)``.
 """
@@ -55,7 +56,7 @@ class Iterate:
 
 
 class Counted:
-    """A problem whose evaluations are counted."""
+    """A problem whose evaluations are counted: one per state whose residual is computed."""
 
     def __init__(self, problem):
         self.problem = problem
@@ -68,9 +69,22 @@ class Counted:
         self.evaluations += 1
         return self.problem.evaluate(state)
 
-    def iterate(self, state, **memory):
-        """An ``Iterate`` at ``state``: residual, Jacobian, energy and gradient."""
-        residual, jacobian = self.evaluate(state)
+    def residual(self, state):
+        self.evaluations += 1
+        return self.problem.residual(state)
+
+    def energy(self, state):
+        residual = self.residual(state)
+        return float(residual @ residual)
+
+    def iterate(self, state, counted=False, **memory):
+        """An ``Iterate`` at ``state``: residual, Jacobian, energy and gradient.
+
+        ``counted``: the residual at ``state`` was already counted (a trial step that is
+        now accepted), so that only its Jacobian is new.
+        """
+        residual, jacobian = self.problem.evaluate(state)
+        self.evaluations += not counted
         violation = 0.0
         if getattr(self.problem, "has_hard", False):
             memory["constraints"] = self.problem.constraints(state)
@@ -135,8 +149,7 @@ def escape(problem, iterate, rng):
         direction = rng.normal(size=problem.size)
         direction *= 1e-2 / np.linalg.norm(direction)
         candidate = problem.retract(iterate.state, scale * direction)
-        residual, _ = problem.evaluate(candidate)
-        energy = float(residual @ residual)
+        energy = problem.energy(candidate)
         if energy < iterate.energy * (1 - 1e-9) and (best is None or energy < best[0]):
             best = (energy, candidate)
     return None if best is None else best[1]
@@ -255,8 +268,9 @@ def armijo(problem, iterate, direction, initial_step, shrink=0.5, c1=1e-4, max_t
     scale = problem.variable_scale()
     step = initial_step
     for _ in range(max_trials):
-        candidate = problem.iterate(problem.retract(iterate.state, step * direction))
-        if candidate.energy <= iterate.energy + c1 * step * slope:
+        state = problem.retract(iterate.state, step * direction)
+        if problem.energy(state) <= iterate.energy + c1 * step * slope:
+            candidate = problem.iterate(state, counted=True)
             return replace(candidate, step=float(np.linalg.norm(step * direction / scale))), step
         step *= shrink
     raise Stop(Termination.SMALL_STEP, "the line search found no decrease")

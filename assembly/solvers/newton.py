@@ -54,17 +54,17 @@ class LevenbergMarquardt:
             lam = mu * relative
             delta = solve_spd(normal + sp.diags(lam * scaling), rhs, options)
             predicted = float(2.0 * rhs @ delta - delta @ (normal @ delta))
-            candidate = problem.iterate(problem.retract(iterate.state, delta))
-            actual = iterate.energy - candidate.energy
+            state = problem.retract(iterate.state, delta)
+            energy = problem.energy(state)
+            actual = iterate.energy - energy
             rho = actual / predicted if predicted > 0 else -1.0
-            if rho > 0.25 and np.isfinite(candidate.energy):
+            accepted = rho > 0.25 or actual > 0
+            if accepted and np.isfinite(energy):
                 if rho > 0.75:
                     mu = max(mu / 4.0, options["min_damping"])
-                candidate.memory.update(damping=mu, start_norm=iterate.memory["start_norm"])
-                candidate.step = float(np.linalg.norm(delta / problem.variable_scale()))
-                return candidate
-            if actual > 0 and np.isfinite(candidate.energy):
-                mu *= 4.0
+                elif rho <= 0.25:
+                    mu *= 4.0
+                candidate = problem.iterate(state, counted=True)
                 candidate.memory.update(damping=mu, start_norm=iterate.memory["start_norm"])
                 candidate.step = float(np.linalg.norm(delta / problem.variable_scale()))
                 return candidate

@@ -32,7 +32,10 @@ class VectorProblem:
         return sp.identity(self.size, format="csr")
 
     def evaluate(self, state):
-        return np.asarray(self._residual(state), dtype=float), sp.csr_matrix(self._jacobian(state))
+        return self.residual(state), sp.csr_matrix(self._jacobian(state))
+
+    def residual(self, state):
+        return np.asarray(self._residual(state), dtype=float)
 
     def variable_scale(self):
         return np.ones(self.size)

@@ -216,14 +216,15 @@ class SQP:
         alpha = 1.0
         for _ in range(options["max_backtracks"]):
             state = problem.retract(iterate.state, alpha * step)
-            candidate = problem.iterate(state)
-            new_constraints = _constraints_of(problem, candidate)
-            new_merit = candidate.energy + penalty * l1_violation(new_constraints)
+            trial = problem.constraints(state, jacobian=False) if problem.has_hard else None
+            new_merit = problem.energy(state) + (penalty * l1_violation(trial) if trial else 0.0)
             if new_merit <= merit + 1e-4 * alpha * min(slope, 0.0) and np.isfinite(new_merit):
                 break
             alpha *= 0.5
         else:
             raise Stop(Termination.SMALL_STEP, "the merit function found no decrease")
+        candidate = problem.iterate(state, counted=True)
+        new_constraints = _constraints_of(problem, candidate)
         new_soft_gradient = 2.0 * (candidate.jacobian.T @ candidate.residual)
         candidate.gradient = new_soft_gradient - (
             new_constraints.equality_jacobian.T @ mu_eq

@@ -3,6 +3,7 @@ import pytest
 import trimesh
 
 from assembly.part import Part, Port, load_mesh
+from assembly.problem import Problem
 
 
 def test_a_multi_body_file_loads_as_one_mesh(tmp_path):
@@ -42,7 +43,9 @@ def test_features_and_pose():
 
 def test_a_non_rigid_pose_is_refused():
     with pytest.raises(ValueError):
-        Part("bad", trimesh.creation.box(), world_from_part=np.diag([2.0, 1.0, 1.0, 1.0]))
+        Problem(
+            [Part("bad", trimesh.creation.box(), world_from_part=np.diag([2.0, 1.0, 1.0, 1.0]))]
+        )
     with pytest.raises(ValueError):
         Port.make([0, 0, 0], [0, 0, 0])
     with pytest.raises(ValueError):

@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from energies.registry import ENERGIES
 from energies.rotations import exp, retract
-from energies.terms import ENERGIES
 
 from .cases import CASES
 
@@ -18,7 +18,7 @@ def test_every_energy_has_cases():
     for name, builders in CASES.items():
         for builder in builders:
             term, _, _ = builder(np.random.default_rng(0))
-            assert isinstance(term, ENERGIES[name])
+            assert isinstance(term, ENERGIES[name].term)
 
 
 def energy(term, poses, uv):
@@ -152,3 +152,22 @@ def test_common_rigid_motion_leaves_energy_unchanged(name, builder, seed):
         term.targets = term.targets @ motion_r.T + motion_t
     after = energy(term, moved, uv)
     assert after == pytest.approx(before, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize(("name", "builder"), BUILDERS, ids=IDS)
+def test_values_alone_equal_those_of_the_full_evaluation(name, builder):
+    rng = np.random.default_rng(7)
+    term, poses, uv = builder(rng)
+    poses, uv = perturbed(rng, poses, uv, angle=0.3, length=0.3)
+    np.testing.assert_array_equal(term.values(poses, uv), term.evaluate(poses, uv).values)
+
+
+def test_every_registry_key_has_a_known_kind():
+    from energies.registry import FEATURE_KINDS, VALUE_KINDS
+
+    for entry in ENERGIES.values():
+        assert entry.name in CASES
+        for key in entry.keys:
+            assert key.kind in FEATURE_KINDS + VALUE_KINDS
+            assert (key.side is not None) == (key.kind in FEATURE_KINDS), (entry.name, key)
+            assert key.side is None or key.side in entry.term.sides

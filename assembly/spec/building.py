@@ -1,0 +1,139 @@
+"""Building the problem of a checked spec: constraint records to vectorized terms.
+
+Constraints of one type whose options agree (and that leave out the same optional
+keys, and are all soft or all hard) become one term with an instance per constraint,
+wherever they stand in the file; a ``samples`` key gives an instance per sample point.
+Rows are stacked in file order, so a spec solves as if each constraint were a term of
+its own, only faster.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from assembly.problem import Problem
+from assembly.spec.reading import WORLD
+from energies.registry import ENERGIES
+
+_STACKED = ("point", "vector", "direction", "number", "angle", "count")
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where each constraint of a spec lives in its problem.
+
+    ``binding (C,)`` is the index of its term in ``problem.bindings`` and its instances
+    are ``start (C,)`` to ``stop (C,)`` there; ``constraint_of`` maps, per binding, each
+    instance to the index of its constraint.
+    """
+
+    binding: np.ndarray
+    start: np.ndarray
+    stop: np.ndarray
+    constraint_of: list
+
+    def residuals(self, residuals):
+        """``(C,)``: the largest instance residual of each constraint, from
+        ``problem.instance_residuals``."""
+        out = np.zeros(len(self.binding))
+        for k, values in enumerate(residuals):
+            owners = self.constraint_of[k]
+            if values.size:
+                np.maximum.at(out, owners, values)
+        return out
+
+
+def _option_key(value):
+    return value if isinstance(value, (int, float, str, type(None))) else id(value)
+
+
+def _groups(constraints):
+    """Constraints grouped by type, hardness, options and the optional keys they give."""
+    groups = {}
+    for constraint in constraints:
+        energy = ENERGIES[constraint.type]
+        key = (
+            constraint.type,
+            constraint.hard,
+            tuple(_option_key(constraint.values.get(k.name)) for k in energy.keys if k.option),
+            tuple(k.name in constraint.values for k in energy.keys),
+        )
+        groups.setdefault(key, []).append(constraint)
+    return list(groups.values())
+
+
+def _samples(spec):
+    """Surface samples of every ``samples`` key, drawn in file order from one generator."""
+    rng = np.random.default_rng(0)
+    drawn = {}
+    for constraint in spec.constraints:
+        energy = ENERGIES[constraint.type]
+        for key in energy.keys:
+            if key.kind == "samples":
+                part = constraint.values[key.name]
+                count = constraint.values[energy.count_key.name]
+                drawn[constraint.index, key.name] = part.mesh.sample(count, seed=rng)
+    return drawn
+
+
+def build_problem(spec):
+    """The ``Problem`` of a spec and the ``Placement`` of its constraints."""
+    problem = Problem(spec.parts, world_from_part=spec.world_from_part)
+    drawn = _samples(spec)
+    count = len(spec.constraints)
+    binding_of = np.zeros(count, dtype=np.int64)
+    start, stop = np.zeros(count, dtype=np.int64), np.zeros(count, dtype=np.int64)
+    constraint_of = []
+    for group in _groups(spec.constraints):
+        energy = ENERGIES[group[0].type]
+        sampled = [k.name for k in energy.keys if k.kind == "samples"]
+        sizes = np.array(
+            [len(drawn[c.index, sampled[0]]) if sampled else 1 for c in group], dtype=np.int64
+        )
+        columns, options = {}, {}
+        for key in energy.keys:
+            if key.name not in group[0].values:
+                continue
+            if key.option:
+                options[key.name] = group[0].values[key.name]
+            elif key.kind == "samples":
+                columns[key.name] = np.concatenate([drawn[c.index, key.name] for c in group])
+            elif key.kind in _STACKED:
+                columns[key.name] = np.array([c.values[key.name] for c in group])
+            else:
+                columns[key.name] = [c.values[key.name] for c in group]
+        term = energy.build(columns, options, int(sizes.sum()))
+        sides = []
+        for side in term.sides:
+            index = np.array([c.sides.get(side, WORLD) for c in group], dtype=np.int64)
+            sides.append(np.repeat(np.where(index == WORLD, problem.world, index), sizes))
+        indices = np.array([c.index for c in group], dtype=np.int64)
+        uv = _uv_start(energy, group, spec, problem) if term.uv_sides else ()
+        problem.add(
+            term,
+            sides,
+            weight=np.repeat([c.weight for c in group], sizes),
+            hard=group[0].hard,
+            uv=uv,
+            label=group[0].type,
+            order=np.repeat(indices, sizes),
+        )
+        first = np.cumsum(sizes) - sizes
+        binding_of[indices] = len(problem.bindings) - 1
+        start[indices], stop[indices] = first, first + sizes
+        constraint_of.append(np.repeat(indices, sizes))
+    return problem, Placement(binding_of, start, stop, constraint_of)
+
+
+def _uv_start(energy, group, spec, problem):
+    """Starting surface parameters of each uv side, ``(m, 2)`` per side."""
+    starts = []
+    for c in group:
+        pose_a, pose_b = (
+            np.eye(4) if c.sides.get(s, WORLD) == WORLD else spec.world_from_part[c.sides[s]]
+            for s in ("a", "b")
+        )
+        part_b = spec.parts[c.sides["b"]] if c.sides.get("b", WORLD) != WORLD else None
+        centre_b = part_b.mesh.bounds.mean(axis=0) if part_b is not None else np.zeros(3)
+        starts.append(energy.uv_start(c.values, np.linalg.inv(pose_a) @ pose_b, centre_b))
+    return [np.array([s[k] for s in starts]) for k in range(len(starts[0]))]
