@@ -5,6 +5,7 @@ Exit status: 0 converged, 1 solved with some constraint unsatisfied, 2 bad input
 """
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -12,14 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from assembly.analysis import diagnose
-from assembly.outputs import write_atomic, write_outputs
+from assembly.analysis import NotFactored, diagnose
+from assembly.outputs import poses_json, report_json, write_atomic, write_outputs
 from assembly.snap import snap_mates
 from assembly.solvers import get_solver, method_names, solve
 from assembly.solvers.nlopt_adapter import NloptSolver
 from assembly.spec import SpecError, build_problem, load_spec
 
-DIAGNOSE_LIMIT = 300  # parts; the analysis is dense
 MESHES = Path(__file__).resolve().parents[1] / "meshes"
 
 
@@ -51,27 +51,50 @@ def _check_hard(spec, problem, solver, name, where):
         raise SpecError(spec.path, f"{hard[0].where}.hard", str(error)) from None
 
 
-def prepare(spec_path, method=None, snap=None):
+class Stages:
+    """Progress on stderr: a line for every stage that took over a second."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream = stream
+
+    @contextlib.contextmanager
+    def __call__(self, what):
+        began = time.perf_counter()
+        yield
+        seconds = time.perf_counter() - began
+        if seconds > 1.0:
+            print(f"{what}: {seconds:.1f} s", file=self.stream, flush=True)
+
+
+def prepare(spec_path, method=None, snap=None, stages=None):
     """Load, snap and build; every failure is a SpecError."""
-    spec = load_spec(spec_path)
+    stages = stages or Stages()
+    with stages(f"read {spec_path}"):
+        spec = load_spec(spec_path)
     name, solver, where = _method(spec, method)
     distance = snap if snap is not None else spec.solver.get("snap", 0.0)
     for entry, place in snap_mates(spec, distance) if distance > 0 else []:
         spec.add(entry, place, snapped=True)
-    problem, placement = build_problem(spec)
+    with stages(f"built {len(spec.parts)} parts and {len(spec.constraints)} constraints"):
+        problem, placement = build_problem(spec)
     _check_hard(spec, problem, solver, name, where)
     return spec, problem, placement, name
 
 
 def _progress(stream):
+    """A solver callback: each iteration's number, energy and gradient, once the solve has
+    taken a second, at most four lines a second."""
     start = time.perf_counter()
     last = [start]
+    count = [0]
 
     def callback(record):
+        count[0] += 1
         now = time.perf_counter()
-        if now - start > 1.0 and now - last[0] > 0.5:
+        if now - start > 1.0 and now - last[0] > 0.25:
             print(
-                f"  energy {record.energy:.3e}  gradient {record.gradient_norm:.2e}",
+                f"  iteration {count[0]}: energy {record.energy:.3e}  "
+                f"gradient {record.gradient_norm:.2e}",
                 file=stream,
                 flush=True,
             )
@@ -117,12 +140,23 @@ def report_of(spec, problem, placement, result, tolerance):
         "constraints": constraints,
         "snapped": [{"a": c.keys["a"], "b": c.keys["b"]} for c in spec.constraints if c.snapped],
     }
-    if len(spec.parts) <= DIAGNOSE_LIMIT:
-        diagnosis = diagnose(problem, result.state, tolerance)
-        report["dof"] = {p.part: p.count for p in diagnosis.parts}
-        report["dof_description"] = [p.describe() for p in diagnosis.parts if p.count]
-        report["redundant"] = [_label(spec, placement, f) for f in diagnosis.redundant]
+    report.update(freedoms(spec, problem, placement, result.state, tolerance))
     return report
+
+
+def freedoms(spec, problem, placement, state, tolerance):
+    """The report's ``dof`` (per part), ``dof_description`` and ``redundant`` at a state."""
+    try:
+        diagnosis = diagnose(problem, state, tolerance)
+    except NotFactored as error:
+        return {"dof": None, "dof_description": [str(error)], "redundant": []}
+    counts = diagnosis.freedoms.counts
+    names = dict.fromkeys(_label(spec, placement, f) for f in diagnosis.redundant)
+    return {
+        "dof": dict(zip(diagnosis.freedoms.names, counts.tolist(), strict=True)),
+        "dof_description": [diagnosis.freedoms.part(k).describe() for k in np.flatnonzero(counts)],
+        "redundant": list(names),
+    }
 
 
 def _label(spec, placement, finding):
@@ -152,15 +186,19 @@ def summary(report):
 
 
 def command_run(args, render_default=False, animate_default=False):
-    spec, problem, placement, method = prepare(args.spec, args.method, args.snap)
+    stages = Stages()
+    spec, problem, placement, method = prepare(args.spec, args.method, args.snap, stages)
     tolerance = float(spec.solver.get("tolerance", 1e-10))
     options = {"tolerance": tolerance, "callback": _progress(sys.stderr)}
     if "max_iterations" in spec.solver:
         options["max_iterations"] = int(spec.solver["max_iterations"])
-    result = solve(problem, method, **options)
-    report = report_of(spec, problem, placement, result, tolerance)
+    with stages(f"solved ({method})"):
+        result = solve(problem, method, **options)
+    with stages("counted the freedoms"):
+        report = report_of(spec, problem, placement, result, tolerance)
     out = Path(args.output)
-    write_outputs(out, result.poses, report, spec.parts)
+    with stages(f"wrote {out}/"):
+        write_outputs(out, problem.names, problem.world_from_part(result.state), report, spec.parts)
     if args.render or render_default:
         from assembly import viz
 
@@ -171,7 +209,7 @@ def command_run(args, render_default=False, animate_default=False):
         path = [problem.poses(record.state) for record in result.history]
         viz.animate(spec.parts, path, out / "assembly.gif", title=spec.name)
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(report_json(report), end="")
     else:
         print(summary(report))
         print(f"wrote {out}/")
@@ -179,19 +217,20 @@ def command_run(args, render_default=False, animate_default=False):
 
 
 def command_check(args):
-    spec, problem, placement, method = prepare(args.spec, args.method, args.snap)
-    state = problem.initial_state()
-    diagnosis = diagnose(problem, state)
-    print(
+    stages = Stages()
+    spec, problem, placement, method = prepare(args.spec, args.method, args.snap, stages)
+    with stages("counted the freedoms"):
+        diagnosis = diagnose(problem, problem.initial_state())
+    counts = diagnosis.freedoms.counts
+    lines = [
         f"{spec.path}: {len(spec.parts)} parts, {len(spec.constraints)} constraints, "
-        f"{problem.size} unknowns, method {method}"
-    )
-    print(f"{diagnosis.dof} degree{'s' * (diagnosis.dof != 1)} of freedom left")
-    for freedom in diagnosis.parts:
-        if freedom.count:
-            print(f"  {freedom.describe()}")
-    for finding in diagnosis.redundant:
-        print(f"  redundant: {_label(spec, placement, finding)}")
+        f"{problem.size} unknowns, method {method}",
+        f"{diagnosis.dof} degree{'s' * (diagnosis.dof != 1)} of freedom left",
+    ]
+    lines += [f"  {diagnosis.freedoms.part(k).describe()}" for k in np.flatnonzero(counts)]
+    named = dict.fromkeys(_label(spec, placement, f) for f in diagnosis.redundant)
+    lines += [f"  redundant: {label}" for label in named]
+    print("\n".join(lines))
     return 0
 
 
@@ -270,10 +309,8 @@ def command_fit(args):
     }
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    from assembly.outputs import poses_json
-
-    write_atomic(out / "poses.json", poses_json({stem: result.world_from_part}))
-    write_atomic(out / "report.json", json.dumps(report, indent=2) + "\n")
+    write_atomic(out / "poses.json", poses_json([stem], [result.world_from_part]))
+    write_atomic(out / "report.json", report_json(report))
     if args.render or args.animate:
         from assembly import viz
         from energies.implicit import MeshImplicit

@@ -1,12 +1,23 @@
-"""Output files: each written whole, under a temporary name first, then renamed."""
+"""Output files: each written whole, under a temporary name first, then renamed.
+
+``assembly.glb`` is glTF 2.0 binary (Khronos): each distinct mesh is stored once and
+every part is a node, named after it, that points at its mesh with its
+``world_from_part`` as the node matrix, so that a thousand parts cut from one file
+cost one mesh. The container is written here directly, as arrays; trimesh's scene
+graph costs tens of microseconds a node, too much for 100,000 parts.
+"""
 
 import json
 import os
+import struct
 import tempfile
 from pathlib import Path
 
 import numpy as np
-import trimesh
+
+GLB_MAGIC, JSON_CHUNK, BIN_CHUNK = 0x46546C67, 0x4E4F534A, 0x004E4942
+FLOAT, UNSIGNED_INT = 5126, 5125
+ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 
 
 def write_atomic(path, data):
@@ -24,34 +35,105 @@ def write_atomic(path, data):
         raise
 
 
-def poses_json(poses):
-    """``{"part": 4x4 list}`` text of ``world_from_part`` matrices."""
-    return json.dumps({name: np.asarray(m).tolist() for name, m in poses.items()}, indent=2) + "\n"
+def poses_json(names, world_from_part):
+    """``{"part": 4x4 list}`` text of ``world_from_part (P, 4, 4)``, a part per line."""
+    rows = map(json.dumps, np.asarray(world_from_part, dtype=float).tolist())
+    keys = map(json.dumps, names)
+    body = ",\n".join(map("  {}: {}".format, keys, rows))
+    return "{\n" + body + "\n}\n" if names else "{}\n"
 
 
-def scene(parts, poses):
-    """A trimesh scene with one node per part, named after it, at its pose."""
-    out = trimesh.Scene()
+def report_json(report):
+    """The report as JSON text, a top-level key per line."""
+    body = ",\n".join(f"  {json.dumps(key)}: {json.dumps(value)}" for key, value in report.items())
+    return "{\n" + body + "\n}\n"
+
+
+def _padded(data, fill):
+    return data + fill * (-len(data) % 4)
+
+
+def glb_bytes(parts, world_from_part):
+    """A GLB scene of parts ``(P,)`` at poses ``(P, 4, 4)``, one mesh per distinct mesh object."""
+    meshes, mesh_of = {}, []
     for part in parts:
-        out.add_geometry(
-            part.mesh,
-            node_name=part.name,
-            geom_name=part.name,
-            transform=np.asarray(poses[part.name]),
+        mesh_of.append(meshes.setdefault(id(part.mesh), (len(meshes), part.mesh))[0])
+    accessors, views, gltf_meshes, chunks, offset = [], [], [], [], 0
+    for index, mesh in meshes.values():
+        vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float32)
+        faces = np.ascontiguousarray(mesh.faces, dtype=np.uint32)
+        for data, target in ((vertices, ARRAY_BUFFER), (faces, ELEMENT_ARRAY_BUFFER)):
+            raw = _padded(data.tobytes(), b"\x00")
+            views.append(
+                {"buffer": 0, "byteOffset": offset, "byteLength": data.nbytes, "target": target}
+            )
+            chunks.append(raw)
+            offset += len(raw)
+        accessors.append(
+            {
+                "bufferView": len(views) - 2,
+                "componentType": FLOAT,
+                "count": len(vertices),
+                "type": "VEC3",
+                "min": vertices.min(axis=0).tolist(),
+                "max": vertices.max(axis=0).tolist(),
+            }
         )
-    return out
+        accessors.append(
+            {
+                "bufferView": len(views) - 1,
+                "componentType": UNSIGNED_INT,
+                "count": faces.size,
+                "type": "SCALAR",
+            }
+        )
+        name = str(mesh.metadata.get("file_name") or f"mesh{index}")
+        gltf_meshes.append(
+            {
+                "name": name,
+                "primitives": [
+                    {"attributes": {"POSITION": 2 * index}, "indices": 2 * index + 1, "mode": 4}
+                ],
+            }
+        )
+    matrices = np.swapaxes(np.asarray(world_from_part, dtype=float), 1, 2).reshape(-1, 16)
+    nodes = [
+        {"name": part.name, "mesh": mesh, "matrix": matrix}
+        for part, mesh, matrix in zip(parts, mesh_of, matrices.tolist(), strict=True)
+    ]
+    document = {
+        "asset": {"version": "2.0", "generator": "assembly-solver"},
+        "scene": 0,
+        "scenes": [{"nodes": list(range(len(nodes)))}],
+        "nodes": nodes,
+        "meshes": gltf_meshes,
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"byteLength": offset}],
+    }
+    text = _padded(json.dumps(document, separators=(",", ":")).encode("utf-8"), b" ")
+    binary = b"".join(chunks)
+    length = 12 + 8 + len(text) + 8 + len(binary)
+    return b"".join(
+        [
+            struct.pack("<III", GLB_MAGIC, 2, length),
+            struct.pack("<II", len(text), JSON_CHUNK),
+            text,
+            struct.pack("<II", len(binary), BIN_CHUNK),
+            binary,
+        ]
+    )
 
 
-def glb_bytes(parts, poses):
-    return trimesh.exchange.gltf.export_glb(scene(parts, poses))
+def write_outputs(folder, names, world_from_part, report, parts):
+    """``poses.json``, ``report.json`` and ``assembly.glb`` in ``folder`` (made if needed).
 
-
-def write_outputs(folder, poses, report, parts):
-    """``poses.json``, ``report.json`` and ``assembly.glb`` in ``folder`` (made if needed)."""
+    Every file's text is made before the first is written.
+    """
     files = {
-        "poses.json": poses_json(poses),
-        "report.json": json.dumps(report, indent=2) + "\n",
-        "assembly.glb": glb_bytes(parts, poses),
+        "poses.json": poses_json(names, world_from_part),
+        "report.json": report_json(report),
+        "assembly.glb": glb_bytes(parts, world_from_part),
     }
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
