@@ -1,29 +1,33 @@
 """Diagnostics at a state: freedoms left per part, redundant and conflicting constraints.
 
 All of it comes from the stacked, unweighted constraint Jacobian ``J`` (soft and hard
-rows, inequalities where violated) with its translation columns scaled by the size of
-their part, so that lengths and angles weigh alike, by sparse factorizations only, so
-that an assembly of 100,000 parts is analysed in seconds. With ``A = J^T J`` and
-``tau = (RANK_TOLERANCE s)^2`` (``s^2`` a bound on the largest eigenvalue of ``A``),
-a direction counts as free where its singular value in ``J`` is below
-``RANK_TOLERANCE s``:
+rows, inequalities where violated), its translation columns scaled by the size of
+their part so that lengths and angles weigh alike, through sparse factorizations of
+``A = J^T J`` only, so that an assembly of 100,000 parts is analysed in seconds.
 
-- **Freedoms in all**: the number of eigenvalues of ``A`` below ``tau``, which by
-  Sylvester's law of inertia is the number of negative pivots of the symmetric
-  factorization ``A - tau I = L D L^T`` (SuperLU, diagonal pivots in a fill-reducing
-  order; checked by the residual of a solve).
-- **Freedoms per part**: random vectors filtered towards the null space by four
-  solves with ``A + mu I`` (``mu = tau / 100``; each keeps a null direction whole and
-  shrinks one with ``lambda >= tau`` a hundredfold). Their rows of a part span the
-  motions that part can make (with the others moving as they must); a few more vectors
-  than a part has unknowns find that span with probability one. Rotations are told
-  from translations and described by axes through points, in the world frame.
+- **The elimination.** ``A`` is factored as ``L D L^T`` (SuperLU, diagonal pivots)
+  with the unknowns in *leaf-first* order: surface parameters first, then the parts by
+  falling distance, in the graph of parts that constraints join, from the world (the
+  fixed parts; a floating group from one of its parts). A part is then eliminated
+  before the part it hangs from, so that its pivots measure what its own constraints
+  hold, given its neighbours, and do not fade along a long chain as a global
+  threshold on singular values would. An unknown is **free** where its pivot is below
+  ``LOCAL_TOLERANCE`` times its diagonal entry of ``A``; the freedoms in all are the
+  free pivots.
+- **Freedoms per part.** Random null vectors of ``A``, by back substitution through
+  ``L^T`` with random values at the free pivots: their rows of a part span the motions
+  that part can make (the others moving as they must); more vectors than a part has
+  unknowns find that span with probability one. Rotations are told from translations
+  and described by axes through points, in the world frame.
 - **Redundant constraints**: those whose rows lie in the span of the rows of the
   constraints before them, in row order. Each constraint's own rank comes from its own
-  rows; the rank deficit ``sum of own ranks - rank(J)`` is zero for most assemblies
-  (no loop, no duplicate), and then nothing is redundant. Where it is not, the prefix
-  ranks of the rows (each by the inertia count above) are bisected for the
-  constraints that add no rank: a factorization per step, a few per redundant one.
+  rows; the rank deficit ``sum of own ranks - rank(J)`` is zero where nothing is
+  redundant (the common case at a solution: no loop, no duplicate). Where it is not,
+  the ranks of row prefixes are bisected for the constraints that add no rank, a
+  factorization per step. Away from a solution constraints overlap partially (a mate
+  whose axes are not yet opposed has six independent rows, of which its neighbours
+  share one), the deficit counts those overlaps too, and the search stops after
+  ``SEARCH_LIMIT`` factorizations, saying so.
 - **Conflicting constraints**: those the state leaves unsatisfied.
 """
 
@@ -33,15 +37,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse import csgraph
 
 from energies.rotations import POSE_SIZE
 
-RANK_TOLERANCE = 1e-6  # relative singular value of J below which a direction is free
-PART_RANK_TOLERANCE = 1e-6  # singular values of a part's block of the filtered probes
+LOCAL_TOLERANCE = 1e-10  # pivot over diagonal entry of A below which an unknown is free
+PART_RANK_TOLERANCE = 1e-6  # singular values of a part's block of the null vectors
 ROTATION_TOLERANCE = 1e-4  # of a freedom's rotation part: a turn about an axis farther
 # than 10,000 part sizes away is a translation
-PROBES = 10  # random vectors; more than the 6 unknowns of a pose
-FILTER_SOLVES = 4
+PROBES = 10  # random null vectors; more than the 6 unknowns of a pose
+SEARCH_LIMIT = 64  # factorizations the redundancy search may take
 
 
 @dataclass(frozen=True)
@@ -131,6 +136,7 @@ class Diagnosis:
     freedoms: Freedoms  # of every free part
     redundant: list  # Finding: constraints implied by the ones before them
     conflicting: list  # Finding: constraints the state leaves unsatisfied
+    redundancy_complete: bool = True  # False: the search for redundant ones stopped early
 
     @functools.cached_property
     def parts(self):
@@ -141,6 +147,8 @@ class Diagnosis:
         lines = [f"{self.dof} degree{'s' * (self.dof != 1)} of freedom left"]
         lines += [f"  {p.describe()}" for p in self.parts if p.count]
         lines += [f"  redundant: {f.label}[{f.instance}]" for f in self.redundant]
+        if not self.redundancy_complete:
+            lines.append(f"  redundant: search stopped after {SEARCH_LIMIT} factorizations")
         lines += [
             f"  conflicting: {f.label}[{f.instance}] (residual {f.residual:.3g})"
             for f in self.conflicting
@@ -153,67 +161,105 @@ def _vector(v):
 
 
 class NotFactored(RuntimeError):
-    """The symmetric factorization was not accurate enough to count its pivots."""
+    """The factorization took a pivot off the diagonal, so its pivots cannot be read."""
 
 
-def _symmetric_factor(matrix):
-    """SuperLU of a symmetric matrix with diagonal pivots in a fill-reducing order."""
-    return spla.splu(
-        sp.csc_matrix(matrix),
-        permc_spec="MMD_AT_PLUS_A",
-        diag_pivot_thresh=0.0,
-        options={"SymmetricMode": True},
+def instance_parts(problem):
+    """``(a, b)``, each ``(K,)``: the free-part block of each side of every instance, in
+    row order; ``-1`` for the world or a fixed part, and for a missing second side."""
+    free = np.full(problem.world + 1, -1, dtype=np.int64)
+    free[problem.free_parts] = np.arange(len(problem.free_parts))
+    sides = [[], []]
+    for binding in problem.bindings:
+        m = binding.term.count
+        for k in range(2):
+            side = binding.sides[k] if k < len(binding.sides) else problem.world
+            sides[k].append(free[np.broadcast_to(side, (m,))])
+    which, instance = problem.instances()
+    offsets = np.cumsum([0] + [b.term.count for b in problem.bindings])[:-1]
+    index = offsets[which] + instance if which.size else np.zeros(0, dtype=np.int64)
+    return tuple(np.concatenate(k or [np.zeros(0, np.int64)])[index] for k in sides)
+
+
+def elimination_order(problem, parts, count=None):
+    """Unknowns in leaf-first order ``(n,)`` for the first ``count`` instances (all by
+    default) whose free-part blocks are ``parts = instance_parts(problem)``: surface
+    parameters, then part blocks by falling graph distance from the world; and where
+    each block starts in that order."""
+    blocks = len(problem.free_parts)
+    a, b = (side[:count] for side in parts)
+    world = blocks
+    both = (a >= 0) & (b >= 0)
+    anchored = np.unique(np.concatenate([a[(a >= 0) & (b < 0)], b[(b >= 0) & (a < 0)]]))
+    heads = np.concatenate([a[both], np.full(anchored.size, world)])
+    tails = np.concatenate([b[both], anchored])
+    graph = sp.coo_matrix((np.ones(heads.size), (heads, tails)), shape=(blocks + 1,) * 2)
+    _, component = csgraph.connected_components(graph, directed=False)
+    first = np.unique(component, return_index=True)[1]
+    roots = first[np.arange(first.size) != component[world]]
+    graph = sp.coo_matrix(
+        (
+            np.ones(heads.size + roots.size),
+            (np.concatenate([heads, np.full(roots.size, world)]), np.concatenate([tails, roots])),
+        ),
+        shape=(blocks + 1,) * 2,
     )
+    depth = csgraph.dijkstra(graph, directed=False, indices=world, unweighted=True)[:blocks]
+    ranked = np.argsort(-depth, kind="stable")
+    poses = (POSE_SIZE * ranked[:, None] + np.arange(POSE_SIZE)).ravel()
+    uv = problem.size - problem.pose_size
+    starts = np.concatenate([np.arange(0, uv, 2), uv + POSE_SIZE * np.arange(blocks)])
+    return np.concatenate([np.arange(problem.pose_size, problem.size), poses]), starts
 
 
-def nullity(normal, shift):
-    """Number of eigenvalues of the symmetric PSD ``normal`` below ``shift``.
+def factor(normal, order, block_starts):
+    """``(factor, free)``: SuperLU of ``normal`` in ``order`` with diagonal pivots, and the
+    unknowns (in ``order``'s positions) whose pivots are free: below ``LOCAL_TOLERANCE``
+    times the largest diagonal entry of their block (a part's pose, a ``(u, v)``), which
+    begin at ``block_starts`` in that order."""
+    permuted = normal[order][:, order].tocsc()
+    diagonal = permuted.diagonal()
+    sizes = np.diff(np.append(block_starts, diagonal.size))
+    reference = np.repeat(np.maximum.reduceat(diagonal, block_starts), sizes)
+    floor = 1e-14 * max(float(diagonal.max(initial=0.0)), 1e-300)
+    lifted = (permuted + sp.diags(np.full(diagonal.size, floor))).tocsc()
+    lu = spla.splu(
+        lifted, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+    )
+    identity = np.arange(diagonal.size)
+    if not (np.array_equal(lu.perm_r, identity) and np.array_equal(lu.perm_c, identity)):
+        raise NotFactored("the factorization pivoted off the diagonal")
+    pivots = lu.U.diagonal() - floor
+    return lu, pivots <= LOCAL_TOLERANCE * np.maximum(reference, floor)
 
-    The inertia of ``normal - shift I`` (Sylvester): its negative pivots, where the
-    factorization took every pivot on the diagonal and solves accurately; the shift is
-    nudged up to twice where it did not.
-    """
-    n = normal.shape[0]
-    if n == 0:
+
+def nullity(normal, order, block_starts):
+    """Number of free unknowns of the symmetric PSD ``normal`` eliminated in ``order``."""
+    if normal.shape[0] == 0:
         return 0
-    rng = np.random.default_rng(1)
-    for nudge in (1.0, 1.13, 1.41, 2.0):
-        shifted = (normal - nudge * shift * sp.identity(n)).tocsc()
-        try:
-            factor = _symmetric_factor(shifted)
-        except RuntimeError:
-            continue
-        if not np.array_equal(factor.perm_r, factor.perm_c):
-            continue
-        b = rng.normal(size=n)
-        x = factor.solve(b)
-        scale = abs(shifted).max() * np.abs(x).max() + np.abs(b).max()
-        if np.abs(shifted @ x - b).max() <= 1e-8 * scale:
-            return int(np.count_nonzero(factor.U.diagonal() < 0))
-    raise NotFactored("the rank of the constraint Jacobian could not be counted")
+    return int(np.count_nonzero(factor(normal, order, block_starts)[1]))
 
 
 def _scaled_rows(problem, state):
     values, jacobian, owner = problem.rows(state)
     scale = problem.variable_scale()
-    return jacobian @ sp.diags(scale), owner, scale
+    return (jacobian @ sp.diags(scale)).tocsr(), owner, scale
 
 
-def _shift(normal):
-    """``tau``: the squared rank tolerance times a bound on the largest eigenvalue."""
-    bound = float(np.asarray(abs(normal).sum(axis=1)).max(initial=0.0))
-    return RANK_TOLERANCE**2 * max(1.0, bound)
+def null_vectors(lu, free, order, count, rng):
+    """``(n, count)`` random null vectors, by back substitution with the free pivots set.
 
-
-def _probes(normal, shift, count, rng):
-    """``(n, count)`` random vectors filtered towards the null space of ``normal``."""
-    n = normal.shape[0]
-    mu = shift / 100.0
-    factor = _symmetric_factor((normal + mu * sp.identity(n)).tocsc())
-    probes = rng.normal(size=(n, count))
-    for _ in range(FILTER_SOLVES):
-        probes = mu * factor.solve(probes)
-    return probes
+    Solves ``U' x = b`` where ``U' = D L^T`` has the rows of free pivots replaced by
+    unit rows and ``b`` is random there and zero elsewhere, then undoes ``order``.
+    """
+    upper = lu.U.tocsr()
+    kept = sp.diags((~free).astype(float)) @ upper + sp.diags(free.astype(float))
+    rhs = np.zeros((free.size, count))
+    rhs[free] = rng.normal(size=(int(free.sum()), count))
+    solved = spla.spsolve_triangular(kept.tocsr(), rhs, lower=False)
+    out = np.empty_like(solved)
+    out[order] = solved
+    return out
 
 
 def _span(vectors, tolerance):
@@ -268,8 +314,9 @@ def part_freedoms(problem, state, probes, scale):
     return Freedoms(names, directions, translation_rank, axes, points, rotation_rank)
 
 
-def _own_ranks(jacobian, owner, count, shift):
-    """Rank ``(K,)`` of each instance's own rows (singular values above ``sqrt(shift)``)."""
+def _own_ranks(jacobian, owner, count):
+    """Rank ``(K,)`` of each instance's own rows, from the eigenvalues of their Gram
+    matrix above ``LOCAL_TOLERANCE`` times its largest."""
     gram = (jacobian @ jacobian.T).tocoo()
     same = owner[gram.row] == owner[gram.col]
     sizes = np.bincount(owner, minlength=count)
@@ -283,49 +330,71 @@ def _own_ranks(jacobian, owner, count, shift):
         keep = same & (where[owner[gram.row]] >= 0)
         i = owner[gram.row[keep]]
         blocks[where[i], gram.row[keep] - first[i], gram.col[keep] - first[i]] = gram.data[keep]
-        ranks[chosen] = np.sum(np.linalg.eigvalsh(blocks) > shift, axis=1)
+        eigenvalues = np.linalg.eigvalsh(blocks)
+        largest = eigenvalues.max(axis=1, keepdims=True)
+        ranks[chosen] = np.sum(eigenvalues > LOCAL_TOLERANCE * largest, axis=1) * (
+            largest[:, 0] > 0
+        )
     return ranks
 
 
-def redundant_instances(jacobian, owner, count, shift, nullity_of_all=None):
+@dataclass(frozen=True)
+class Redundancy:
+    """Redundant instances (ascending) and whether the search ended within its limit."""
+
+    instances: list
+    complete: bool = True
+
+
+def redundant_instances(jacobian, owner, count, ordering, nullity_of_all=None):
     """Instances whose rows lie in the span of the rows of the instances before them.
 
-    Rows are in instance order; ``nullity_of_all``, where known, is that of the whole
-    ``J^T J`` at ``shift``. Returns the indices, ascending.
+    Rows are in instance order; ``ordering(k)`` gives the leaf-first order of the first
+    ``k`` instances (``elimination_order``); ``nullity_of_all``, where known, is that of
+    the whole ``J^T J``.
     """
     if count == 0:
-        return []
-    own = _own_ranks(jacobian, owner, count, shift)
+        return Redundancy([])
+    own = _own_ranks(jacobian, owner, count)
     total = np.concatenate([[0], np.cumsum(own)])
     ends = np.searchsorted(owner, np.arange(count + 1))  # rows of instances < k: [0, ends[k])
     n = jacobian.shape[1]
+    factorizations = [0]
+
+    class Limit(Exception):  # noqa: N818
+        pass
 
     @functools.cache
     def deficit(k):
         if k == count and nullity_of_all is not None:
             return int(total[k] - (n - nullity_of_all))
+        if factorizations[0] >= SEARCH_LIMIT:
+            raise Limit
+        factorizations[0] += 1
         rows = jacobian[: ends[k]]
-        return int(total[k] - (n - nullity((rows.T @ rows).tocsc(), shift)))
+        return int(total[k] - (n - nullity((rows.T @ rows).tocsc(), *ordering(k))))
 
     found = []
 
     def search(low, high):
         added = deficit(high) - deficit(low)
-        if added == 0:
-            return
-        if added == total[high] - total[low]:  # no instance in between adds any rank
+        between = own[low:high][own[low:high] > 0]
+        if added <= 0 or between.size == 0 or added < between.min():
+            return  # no instance in between can have added no rank at all
+        if added == total[high] - total[low]:  # none in between adds any rank
             found.extend(k for k in range(low, high) if own[k] > 0)
             return
         if high == low + 1:
-            if own[low] > 0 and deficit(high) - deficit(low) == own[low]:
-                found.append(low)
             return
         middle = (low + high) // 2
         search(low, middle)
         search(middle, high)
 
-    search(0, count)
-    return found
+    try:
+        search(0, count)
+    except Limit:
+        return Redundancy(found, complete=False)
+    return Redundancy(found)
 
 
 def diagnose(problem, state, tolerance=1e-10, rng=None):
@@ -335,14 +404,19 @@ def diagnose(problem, state, tolerance=1e-10, rng=None):
     """
     jacobian, owner, scale = _scaled_rows(problem, state)
     normal = (jacobian.T @ jacobian).tocsc()
-    shift = _shift(normal)
-    dof = nullity(normal, shift)
-    probes = _probes(normal, shift, PROBES, rng or np.random.default_rng(0))
+    parts = instance_parts(problem)
+    order, starts = elimination_order(problem, parts)
+    lu, free = factor(normal, order, starts) if problem.size else (None, np.zeros(0, bool))
+    dof = int(np.count_nonzero(free))
+    rng = rng or np.random.default_rng(0)
+    probes = null_vectors(lu, free, order, PROBES, rng) if dof else np.zeros((problem.size, PROBES))
     which, instance = problem.instances()
     labels = [b.label for b in problem.bindings]
+    search = redundant_instances(
+        jacobian, owner, len(which), lambda k: elimination_order(problem, parts, k), dof
+    )
     redundant = [
-        Finding(labels[which[i]], int(which[i]), int(instance[i]))
-        for i in redundant_instances(jacobian.tocsr(), owner, len(which), shift, dof)
+        Finding(labels[which[i]], int(which[i]), int(instance[i])) for i in search.instances
     ]
     per_binding = problem.instance_residuals(state)
     offsets = np.cumsum([0] + [r.size for r in per_binding])[:-1]
@@ -355,4 +429,10 @@ def diagnose(problem, state, tolerance=1e-10, rng=None):
         Finding(labels[which[i]], int(which[i]), int(instance[i]), float(residuals[i]))
         for i in worst
     ]
-    return Diagnosis(dof, part_freedoms(problem, state, probes, scale), redundant, conflicting)
+    return Diagnosis(
+        dof,
+        part_freedoms(problem, state, probes, scale),
+        redundant,
+        conflicting,
+        search.complete,
+    )
