@@ -157,7 +157,8 @@ class Diagnosis:
 
 
 def _vector(v):
-    return "(" + ", ".join(f"{x:.3g}" for x in np.where(np.abs(v) < 5e-13, 0.0, v)) + ")"
+    x, y, z = (0.0 if abs(c) < 5e-13 else c for c in v.tolist())
+    return f"({x:.3g}, {y:.3g}, {z:.3g})"
 
 
 class NotFactored(RuntimeError):
