@@ -20,14 +20,15 @@ their part so that lengths and angles weigh alike, through sparse factorizations
   unknowns find that span with probability one. Rotations are told from translations
   and described by axes through points, in the world frame.
 - **Redundant constraints**: those whose rows lie in the span of the rows of the
-  constraints before them, in row order. Each constraint's own rank comes from its own
-  rows; the rank deficit ``sum of own ranks - rank(J)`` is zero where nothing is
-  redundant (the common case at a solution: no loop, no duplicate). Where it is not,
-  the ranks of row prefixes are bisected for the constraints that add no rank, a
-  factorization per step. Away from a solution constraints overlap partially (a mate
-  whose axes are not yet opposed has six independent rows, of which its neighbours
-  share one), the deficit counts those overlaps too, and the search stops after
-  ``SEARCH_LIMIT`` factorizations, saying so.
+  constraints before them, in row order. Only a constraint all of whose unknowns
+  earlier constraints already touch can be one (``candidates``): in a chain or a tree
+  listed from its root, none is. Each constraint's own rank comes from its own rows;
+  the rank deficit ``sum of own ranks - rank(J)`` of a row prefix grows by a
+  constraint's own rank where it is redundant, and by less where it overlaps earlier
+  ones partially (a mate whose axes are not yet opposed has six independent rows, of
+  which its neighbours share one). The prefix deficits are bisected around the
+  candidates, a factorization per step, at most ``SEARCH_LIMIT`` of them; a search that
+  stops there says so.
 - **Conflicting constraints**: those the state leaves unsatisfied.
 """
 
@@ -347,16 +348,38 @@ class Redundancy:
     complete: bool = True
 
 
-def redundant_instances(jacobian, owner, count, ordering, nullity_of_all=None):
+def candidates(jacobian, owner, count, blocks):
+    """``(K,)`` bool: instances that may lie in the span of those before them.
+
+    No combination of earlier rows reaches an unknown block (a part's pose, a
+    ``(u, v)``) that no earlier instance touches, so an instance whose rows touch such a
+    block adds rank: the first mate on each part of a chain listed in order, say. A
+    block counts as touched where an entry is above ``1e-12`` of its row's largest.
+    ``blocks (n,)`` gives each column's block.
+    """
+    entries = jacobian.tocoo()
+    largest = np.zeros(jacobian.shape[0])
+    np.maximum.at(largest, entries.row, np.abs(entries.data))
+    used = np.abs(entries.data) > 1e-12 * largest[entries.row]
+    instance, block = owner[entries.row[used]], blocks[entries.col[used]]
+    first = np.full(blocks.max(initial=-1) + 1, count)
+    np.minimum.at(first, block, instance)
+    fresh = np.zeros(count, dtype=bool)
+    fresh[instance[first[block] == instance]] = True
+    return ~fresh
+
+
+def redundant_instances(jacobian, owner, count, ordering, blocks, nullity_of_all=None):
     """Instances whose rows lie in the span of the rows of the instances before them.
 
     Rows are in instance order; ``ordering(k)`` gives the leaf-first order of the first
-    ``k`` instances (``elimination_order``); ``nullity_of_all``, where known, is that of
-    the whole ``J^T J``.
+    ``k`` instances (``elimination_order``); ``blocks (n,)`` the block of each column;
+    ``nullity_of_all``, where known, is that of the whole ``J^T J``.
     """
     if count == 0:
         return Redundancy([])
     own = _own_ranks(jacobian, owner, count)
+    possible = candidates(jacobian, owner, count, blocks) & (own > 0)
     total = np.concatenate([[0], np.cumsum(own)])
     ends = np.searchsorted(owner, np.arange(count + 1))  # rows of instances < k: [0, ends[k])
     n = jacobian.shape[1]
@@ -378,12 +401,14 @@ def redundant_instances(jacobian, owner, count, ordering, nullity_of_all=None):
     found = []
 
     def search(low, high):
+        between = own[low:high][possible[low:high]]
+        if between.size == 0:
+            return
         added = deficit(high) - deficit(low)
-        between = own[low:high][own[low:high] > 0]
-        if added <= 0 or between.size == 0 or added < between.min():
-            return  # no instance in between can have added no rank at all
+        if added < between.min():
+            return  # no candidate in between can have added no rank at all
         if added == total[high] - total[low]:  # none in between adds any rank
-            found.extend(k for k in range(low, high) if own[k] > 0)
+            found.extend(np.flatnonzero(own[low:high] > 0) + low)
             return
         if high == low + 1:
             return
@@ -413,8 +438,14 @@ def diagnose(problem, state, tolerance=1e-10, rng=None):
     probes = null_vectors(lu, free, order, PROBES, rng) if dof else np.zeros((problem.size, PROBES))
     which, instance = problem.instances()
     labels = [b.label for b in problem.bindings]
+    blocks = np.concatenate(
+        [
+            np.arange(problem.pose_size) // POSE_SIZE,
+            len(problem.free_parts) + np.arange(problem.size - problem.pose_size) // 2,
+        ]
+    )
     search = redundant_instances(
-        jacobian, owner, len(which), lambda k: elimination_order(problem, parts, k), dof
+        jacobian, owner, len(which), lambda k: elimination_order(problem, parts, k), blocks, dof
     )
     redundant = [
         Finding(labels[which[i]], int(which[i]), int(instance[i])) for i in search.instances

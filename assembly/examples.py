@@ -6,12 +6,14 @@ hold, then moves every free part away by a random rigid motion, so that a solver
 work to do and the exact answer is known.
 """
 
+import functools
+
 import numpy as np
 import trimesh
 
 from assembly.part import Part, Port
 from assembly.problem import Problem
-from energies.rotations import exp, matrix_from_pose
+from energies.rotations import exp
 from energies.terms import Mate
 
 FLIP = np.diag([1.0, -1.0, -1.0, 1.0])  # half a turn about the port's up vector
@@ -32,10 +34,24 @@ def mated_pose(world_from_a, port_a, port_b):
     return world_from_a @ port_frame(port_a) @ FLIP @ np.linalg.inv(port_frame(port_b))
 
 
-def pipe(name, length, radius=0.1):
-    """A straight pipe along +z from 0 to ``length``; ports ``a`` (bottom) and ``b`` (top)."""
+@functools.cache
+def _cylinder(length, radius):
+    """One shared mesh per size: the parts of an example hold it read-only."""
     mesh = trimesh.creation.cylinder(radius=radius, height=length)
     mesh.apply_translation([0.0, 0.0, length / 2])
+    return mesh
+
+
+@functools.cache
+def _box(x, y, z, shift):
+    mesh = trimesh.creation.box(extents=(x, y, z))
+    mesh.apply_translation(shift)
+    return mesh
+
+
+def pipe(name, length, radius=0.1):
+    """A straight pipe along +z from 0 to ``length``; ports ``a`` (bottom) and ``b`` (top)."""
+    mesh = _cylinder(length, radius)
     ports = {
         "a": Port.make([0, 0, 0], [0, 0, -1], up=[1, 0, 0]),
         "b": Port.make([0, 0, length], [0, 0, 1], up=[1, 0, 0]),
@@ -45,10 +61,8 @@ def pipe(name, length, radius=0.1):
 
 def elbow(name, bend_radius, radius=0.1):
     """A 90 degree elbow: in along +z at the origin, out along +x at ``(R, 0, R)``."""
-    mesh = trimesh.creation.box(
-        extents=(bend_radius + 2 * radius, 2 * radius, bend_radius + 2 * radius)
-    )
-    mesh.apply_translation([bend_radius / 2, 0.0, bend_radius / 2])
+    side = bend_radius + 2 * radius
+    mesh = _box(side, 2 * radius, side, (bend_radius / 2, 0.0, bend_radius / 2))
     ports = {
         "a": Port.make([0, 0, 0], [0, 0, -1], up=[1, 0, 0]),
         "b": Port.make([bend_radius, 0, bend_radius], [1, 0, 0], up=[0, 0, -1]),
@@ -58,8 +72,7 @@ def elbow(name, bend_radius, radius=0.1):
 
 def wedge(name, length, turn, radius=0.1):
     """A segment whose outlet axis turns by ``turn`` radians about y: ``n`` of them close a ring."""
-    mesh = trimesh.creation.box(extents=(2 * radius, 2 * radius, length))
-    mesh.apply_translation([0.0, 0.0, length / 2])
+    mesh = _box(2 * radius, 2 * radius, length, (0.0, 0.0, length / 2))
     ports = {
         "a": Port.make([0, 0, 0], [0, 0, -1], up=[1, 0, 0]),
         "b": Port.make(
@@ -87,11 +100,9 @@ def _assemble(parts, closed, perturb_deg, perturb_length, seed, twist):
         angle = np.radians(perturb_deg) * rng.uniform(0.5, 1.0)
         shift = rng.normal(size=3)
         shift *= perturb_length * rng.uniform(0.5, 1.0) / np.linalg.norm(shift)
-        motion = matrix_from_pose(exp(axis / np.linalg.norm(axis) * angle), shift)
-        rotation = part.world_from_part[:3, :3]
         moved = part.world_from_part.copy()
-        moved[:3, :3] = motion[:3, :3] @ rotation
-        moved[:3, 3] += motion[:3, 3]
+        moved[:3, :3] = exp(axis / np.linalg.norm(axis) * angle) @ moved[:3, :3]
+        moved[:3, 3] += shift
         part.world_from_part = moved
     problem = Problem(parts)
     pairs = list(zip(parts, parts[1:], strict=False)) + ([(parts[-1], parts[0])] if closed else [])
