@@ -98,3 +98,44 @@ def test_incompatible_point_targets_are_both_conflicting():
     assert {f.label for f in diagnosis.conflicting} == {"near", "far"}
     assert all(f.residual == pytest.approx(0.5) for f in diagnosis.conflicting)
     assert "conflicting" in diagnosis.describe()
+
+
+def test_a_long_free_spin_chain_has_exactly_its_spins_free_at_the_start():
+    problem, _ = examples.chain(3000)
+    diagnosis = diagnose(problem, problem.initial_state())
+    assert diagnosis.dof == 2999
+    counts = diagnosis.freedoms.counts
+    assert counts.tolist() == [1] * 2999
+    assert (diagnosis.freedoms.rotation_count == 1).all()
+    assert not diagnosis.redundant and diagnosis.redundancy_complete
+
+
+def test_a_long_rigid_chain_is_rigid_though_its_far_end_is_soft():
+    problem, _ = examples.chain(2000, twist=True)
+    diagnosis = diagnose(problem, problem.initial_state())
+    assert diagnosis.dof == 0
+    assert not diagnosis.redundant
+
+
+def test_the_mate_that_closes_a_long_ring_is_redundant():
+    problem, _ = examples.ring(400)
+    result = solve(problem, "newton")
+    diagnosis = diagnose(problem, result.state)
+    assert diagnosis.dof == 0
+    assert [(f.label, f.instance) for f in diagnosis.redundant] == [("mate", 399)]
+
+
+@pytest.mark.parametrize(
+    "build",
+    [examples.rectangular_loop, lambda: examples.chain(60), lambda: examples.ring(12)],
+    ids=["loop", "chain", "ring"],
+)
+def test_the_count_agrees_with_a_dense_svd(build):
+    from assembly.analysis import _scaled_rows
+
+    problem, _ = build()
+    result = solve(problem, "newton", tolerance=1e-24)
+    jacobian, _, _ = _scaled_rows(problem, result.state)
+    singular = np.linalg.svd(jacobian.toarray(), compute_uv=False)
+    dense = problem.size - int(np.sum(singular > 1e-8 * singular.max()))
+    assert diagnose(problem, result.state).dof == dense

@@ -175,3 +175,38 @@ b = "spool.inlet"
     np.testing.assert_allclose(poses["copy"], np.eye(4), atol=1e-6)
     outlet = ports_of("elbow_90")["outlet"]
     np.testing.assert_allclose(np.asarray(poses["spool"])[:3, 3], outlet["origin"], atol=1e-5)
+
+
+def bench_scale():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "bench_scale", ROOT / "scripts" / "bench_scale.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_check_and_run_name_every_spin_of_a_long_chain_and_no_redundancy(tmp_path):
+    path, _, _ = bench_scale().chain(tmp_path, 2000, np.random.default_rng(3))
+    status, out, err = assemble("check", path)
+    assert status == 0, err
+    lines = out.splitlines()
+    assert lines[1] == "1999 degrees of freedom left"
+    assert sum("1 free: 1 rotation (about" in line for line in lines) == 1999
+    assert not any("redundant" in line for line in lines)
+    status, out, err = assemble("run", path, "-o", tmp_path / "out")
+    assert status == 0, err
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert set(report["dof"].values()) == {1} and len(report["dof"]) == 1999
+    assert report["redundant"] == [] and len(report["constraints"]) == 1999
+
+
+def test_the_mate_that_closes_a_polygon_is_named_redundant(tmp_path):
+    path = bench_scale().polygon(tmp_path, 400, np.random.default_rng(0))
+    status, out, err = assemble("run", path, "-o", tmp_path / "out")
+    assert status == 0, err
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["redundant"] == ["constraints[399] mate"]
+    assert set(report["dof"].values()) == {0}
