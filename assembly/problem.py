@@ -365,9 +365,10 @@ def poses_from_matrices(world_from_part):
     """
     m = np.asarray(world_from_part, dtype=float).reshape(-1, 4, 4)
     rotation = m[:, :3, :3]
-    bottom = np.abs(m[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1, initial=0.0) > 1e-9
-    gram = np.abs(rotation @ np.swapaxes(rotation, 1, 2) - np.eye(3)).max(axis=(1, 2), initial=0.0)
-    bad = bottom | ~(gram <= 1e-6) | ~(np.linalg.det(rotation) > 0)
+    last = np.array([0.0, 0.0, 0.0, 1.0])
+    bottom = ~np.all(np.abs(m[:, 3] - last) <= 1e-9 + 1e-5 * last, axis=1)
+    gram = np.abs(rotation @ np.swapaxes(rotation, 1, 2) - np.eye(3)) <= 1e-6 + 1e-5 * np.eye(3)
+    bad = bottom | ~np.all(gram, axis=(1, 2)) | ~(np.linalg.det(rotation) >= 0)
     if bad.any():
         first = int(np.argmax(bad))
         pose_from_matrix(m[first])

@@ -89,7 +89,9 @@ class Height:
         return Evaluation(self.values(poses), (point_jacobian(offsets)[:, 2:3, :],))
 
 
-def test_a_new_energy_is_one_registry_entry_and_works_from_a_spec(tmp_path, monkeypatch):
+@pytest.fixture
+def height(monkeypatch):
+    """The test-only energy registered as ``type = "height"``, for one test."""
     entry = EnergyType(
         "height",
         Height,
@@ -97,6 +99,10 @@ def test_a_new_energy_is_one_registry_entry_and_works_from_a_spec(tmp_path, monk
         lambda columns, options, count: Height(columns["point"], columns["value"]),
     )
     monkeypatch.setitem(ENERGIES, "height", entry)
+    return entry
+
+
+def test_a_new_energy_is_one_registry_entry_and_works_from_a_spec(tmp_path, height):
     text = """
 [solver]
 tolerance = 1e-16
@@ -136,14 +142,7 @@ value = 350.0
     assert np.asarray(poses["spool"])[2, 3] == pytest.approx(250.0, abs=1e-6)
 
 
-def test_a_new_energy_keeps_the_checks_of_its_keys(tmp_path, monkeypatch, capsys):
-    entry = EnergyType(
-        "height",
-        Height,
-        (Key("point", "point", side="a"), Key("value", "number")),
-        lambda columns, options, count: Height(columns["point"], columns["value"]),
-    )
-    monkeypatch.setitem(ENERGIES, "height", entry)
+def test_a_new_energy_keeps_the_checks_of_its_keys(tmp_path, height, capsys):
     text = '[parts.base]\nmesh = "{pipe}"\n\n[[constraints]]\ntype = "height"\npoint = "base.top"\n'
     spec = chain_spec(tmp_path, text)
     assert cli.main(["check", str(spec)]) == 2
