@@ -30,7 +30,7 @@ class LevenbergMarquardt:
         "damping": 1e-4,
         "min_damping": 1e-8,
         "linear_solver": "auto",
-        "direct_limit": 200_000,
+        "direct_limit": 2_000_000,
         "max_rejections": 30,
     }
 
@@ -97,8 +97,9 @@ def _block_jacobi(matrix, block=6):
     full = n // block * block
     dense = matrix.tocsr()
     starts = np.arange(0, full, block)
-    rows = starts[:, None, None] + np.arange(block)[:, None]
-    cols = starts[:, None, None] + np.arange(block)[None, :]
+    shape = (starts.size, block, block)
+    rows = np.broadcast_to(starts[:, None, None] + np.arange(block)[:, None], shape)
+    cols = np.broadcast_to(starts[:, None, None] + np.arange(block)[None, :], shape)
     blocks = np.asarray(dense[rows.ravel(), cols.ravel()]).reshape(-1, block, block)
     inverse = np.linalg.inv(blocks + 1e-300 * np.eye(block))
     tail = dense.diagonal()[full:]

@@ -166,3 +166,12 @@ def test_adaptive_damping_converges_fast_on_a_long_chain():
     assert result.termination is Termination.CONVERGED
     assert result.iterations <= 10
     assert max(np.abs(result.poses[k] - solution[k]).max() for k in solution) < 1e-6
+
+
+def test_newton_by_conjugate_gradients_reaches_the_direct_solution():
+    problem, _ = examples.chain(30)
+    direct = solve(problem, "newton", tolerance=1e-20)
+    iterative = solve(problem, "newton", tolerance=1e-20, linear_solver="cg")
+    assert iterative.termination is Termination.CONVERGED
+    for name, pose in direct.poses.items():
+        np.testing.assert_allclose(iterative.poses[name][:3, 3], pose[:3, 3], atol=1e-6)
