@@ -266,9 +266,11 @@ def null_vectors(lu, free, order, count, rng):
 
 def _span(vectors, tolerance):
     """Orthonormal bases ``(F, d, d)`` (columns) of the spans of ``vectors (F, d, k)`` and
-    their ranks ``(F,)``; columns beyond the rank are zero."""
-    u, s, _ = np.linalg.svd(vectors, full_matrices=False)
-    rank = np.sum(s > tolerance, axis=1)
+    their ranks ``(F,)`` (singular values above ``tolerance``, from the eigenvalues of
+    the ``d x d`` Gram matrices); columns beyond the rank are zero."""
+    eigenvalues, u = np.linalg.eigh(vectors @ np.swapaxes(vectors, 1, 2))
+    eigenvalues, u = eigenvalues[:, ::-1], u[:, :, ::-1]  # largest first
+    rank = np.sum(eigenvalues > tolerance**2, axis=1)
     keep = np.arange(u.shape[2])[None, :] < rank[:, None]
     return u * keep[:, None, :], rank
 

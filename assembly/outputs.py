@@ -37,10 +37,12 @@ def write_atomic(path, data):
 
 def poses_json(names, world_from_part):
     """``{"part": 4x4 list}`` text of ``world_from_part (P, 4, 4)``, a part per line."""
-    rows = map(json.dumps, np.asarray(world_from_part, dtype=float).tolist())
-    keys = map(json.dumps, names)
-    body = ",\n".join(map("  {}: {}".format, keys, rows))
-    return "{\n" + body + "\n}\n" if names else "{}\n"
+    if not names:
+        return "{}\n"
+    matrices = json.dumps(np.asarray(world_from_part, dtype=float).tolist())
+    rows = matrices[3:-3].split("]], [[")  # one C call; numbers hold no brackets
+    body = ",\n".join(map("  {}: [[{}]]".format, map(json.dumps, names), rows))
+    return "{\n" + body + "\n}\n"
 
 
 def report_json(report):

@@ -87,7 +87,11 @@ class Problem:
             world_from_part = [part.world_from_part for part in self.parts]
         start = np.asarray(world_from_part, dtype=float).reshape(-1, 4, 4)
         self._start_rotations, self._start_translations = poses_from_matrices(start)
-        self.sizes = np.array([part.size for part in self.parts], dtype=float)
+        size_of = {}  # parts that share a mesh share its size
+        for part in self.parts:
+            size_of.setdefault(id(part.mesh), part)
+        sizes = {key: part.size for key, part in size_of.items()}
+        self.sizes = np.array([sizes[id(part.mesh)] for part in self.parts], dtype=float)
         self.bindings = []
         self._uv_start = []
         self._layouts = {}
@@ -363,6 +367,13 @@ def poses_from_matrices(world_from_part):
 
     Raises ValueError naming the first that is not rigid.
     """
+    m = check_rigid(world_from_part)
+    return orthonormalize(m[:, :3, :3]), m[:, :3, 3].copy()
+
+
+def check_rigid(world_from_part):
+    """Transforms ``(P, 4, 4)`` as a float array, checked as ``pose_from_matrix`` checks
+    one; raises its ValueError for the first that is not rigid."""
     m = np.asarray(world_from_part, dtype=float).reshape(-1, 4, 4)
     rotation = m[:, :3, :3]
     last = np.array([0.0, 0.0, 0.0, 1.0])
@@ -373,7 +384,7 @@ def poses_from_matrices(world_from_part):
         first = int(np.argmax(bad))
         pose_from_matrix(m[first])
         raise ValueError(f"transform {first} is not rigid")
-    return orthonormalize(rotation), m[:, :3, 3].copy()
+    return m
 
 
 def _triplets(rows, cols, block):

@@ -18,7 +18,7 @@ import numpy as np
 
 from assembly.part import Part, Port, load_mesh
 from assembly.ports import find_ports
-from assembly.problem import poses_from_matrices
+from assembly.problem import check_rigid
 from assembly.spec.checker import Checker, read_toml, show, suggestion
 from energies.registry import ENERGIES, Invalid
 from energies.rotations import exp
@@ -206,11 +206,11 @@ def _pose_arrays(check, tables, names):
             [f"parts.{names[i]}.transform" for i in given],
         )
         try:
-            poses_from_matrices(out[given])
+            check_rigid(out[given])
         except ValueError:
             for i in given:
                 try:
-                    poses_from_matrices(out[i])
+                    check_rigid(out[i])
                 except ValueError as error:
                     check.fail(f"parts.{names[i]}.transform", str(error))
     if vectors:
@@ -278,11 +278,12 @@ def _parts(check, parts_table, base):
             points = {**points, **own_points}
             surfaces = {**surfaces, **own_surfaces}
         tables.append(table)
-        parts.append(Part(name, mesh, fixed=fixed, ports=ports, points=points, surfaces=surfaces))
+        parts.append((name, mesh, fixed, ports, points, surfaces))
     poses = _pose_arrays(check, tables, names)
-    for part, pose in zip(parts, poses, strict=True):
-        part.world_from_part = pose
-    return parts, poses
+    return [
+        Part(name, mesh, pose, fixed, ports, points, surfaces)
+        for (name, mesh, fixed, ports, points, surfaces), pose in zip(parts, poses, strict=True)
+    ], poses
 
 
 def load_spec(path):
