@@ -149,13 +149,19 @@ def freedoms(spec, problem, placement, state, tolerance):
     try:
         diagnosis = diagnose(problem, state, tolerance)
     except NotFactored as error:
-        return {"dof": None, "dof_description": [str(error)], "redundant": []}
+        return {
+            "dof": None,
+            "dof_description": [str(error)],
+            "redundant": [],
+            "redundancy_complete": False,
+        }
     counts = diagnosis.freedoms.counts
     names = dict.fromkeys(_label(spec, placement, f) for f in diagnosis.redundant)
     return {
         "dof": dict(zip(diagnosis.freedoms.names, counts.tolist(), strict=True)),
         "dof_description": [diagnosis.freedoms.part(k).describe() for k in np.flatnonzero(counts)],
         "redundant": list(names),
+        "redundancy_complete": diagnosis.redundancy_complete,
     }
 
 
@@ -219,17 +225,26 @@ def command_run(args, render_default=False, animate_default=False):
 def command_check(args):
     stages = Stages()
     spec, problem, placement, method = prepare(args.spec, args.method, args.snap, stages)
-    with stages("counted the freedoms"):
-        diagnosis = diagnose(problem, problem.initial_state())
-    counts = diagnosis.freedoms.counts
-    lines = [
+    head = (
         f"{spec.path}: {len(spec.parts)} parts, {len(spec.constraints)} constraints, "
-        f"{problem.size} unknowns, method {method}",
-        f"{diagnosis.dof} degree{'s' * (diagnosis.dof != 1)} of freedom left",
-    ]
+        f"{problem.size} unknowns, method {method}"
+    )
+    try:
+        with stages("counted the freedoms"):
+            diagnosis = diagnose(problem, problem.initial_state())
+    except NotFactored as error:
+        print(f"{head}\nfreedoms not counted: {error}")
+        return 0
+    counts = diagnosis.freedoms.counts
+    lines = [head, f"{diagnosis.dof} degree{'s' * (diagnosis.dof != 1)} of freedom left"]
     lines += [f"  {diagnosis.freedoms.part(k).describe()}" for k in np.flatnonzero(counts)]
     named = dict.fromkeys(_label(spec, placement, f) for f in diagnosis.redundant)
     lines += [f"  redundant: {label}" for label in named]
+    if not diagnosis.redundancy_complete:
+        lines.append(
+            "  redundant: not all searched at this start, where constraints are not yet "
+            "satisfied; `assemble run` reports them at the solution"
+        )
     print("\n".join(lines))
     return 0
 

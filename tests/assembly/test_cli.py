@@ -210,3 +210,18 @@ def test_the_mate_that_closes_a_polygon_is_named_redundant(tmp_path):
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["redundant"] == ["constraints[399] mate"]
     assert set(report["dof"].values()) == {0}
+
+
+def test_check_says_where_a_rough_start_leaves_redundancy_unsearched(tmp_path):
+    path, _, _ = bench_scale().chain(tmp_path, 600, np.random.default_rng(4))
+    head, *entries = path.read_text().split("[[constraints]]")
+    shuffled = entries[0::2] + entries[1::2]  # every other mate first: the rest touch known parts
+    path.write_text(head + "".join("[[constraints]]" + e for e in shuffled))
+    status, out, err = assemble("check", path)
+    assert status == 0, err
+    assert "599 degrees of freedom left" in out
+    assert "not all searched at this start" in out
+    status, out, err = assemble("run", path, "-o", tmp_path / "out")
+    assert status == 0, err
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["redundant"] == [] and report["redundancy_complete"]
