@@ -2,8 +2,10 @@
 
 All of it comes from the stacked, unweighted constraint Jacobian ``J`` (soft and hard
 rows, inequalities where violated), its translation columns scaled by the size of
-their part so that lengths and angles weigh alike, through sparse factorizations of
-``A = J^T J`` only, so that an assembly of 100,000 parts is analysed in seconds.
+their part so that lengths and angles weigh alike. Up to ``DENSE_LIMIT`` unknowns a
+dense SVD of ``J`` decides the ranks, with the redundant constraints found one by one
+against the span of those before them. Above it, so that an assembly of 100,000 parts
+is analysed in seconds, sparse factorizations of ``A = J^T J`` do:
 
 - **The elimination.** ``A`` is factored as ``L D L^T`` (SuperLU, diagonal pivots)
   with the unknowns in *leaf-first* order: surface parameters first, then the parts by
@@ -47,6 +49,8 @@ PART_RANK_TOLERANCE = 1e-6  # singular values of a part's block of the null vect
 ROTATION_TOLERANCE = 1e-4  # of a freedom's rotation part: a turn about an axis farther
 # than 10,000 part sizes away is a translation
 PROBES = 10  # random null vectors; more than the 6 unknowns of a pose
+DENSE_LIMIT = 2000  # unknowns: up to here a dense SVD of J decides
+DENSE_TOLERANCE = 1e-8  # of the largest singular value, for the dense SVD
 SEARCH_LIMIT = 64  # factorizations the redundancy search may take
 
 
@@ -223,8 +227,9 @@ def factor(normal, order, block_starts):
     diagonal = permuted.diagonal()
     sizes = np.diff(np.append(block_starts, diagonal.size))
     reference = np.repeat(np.maximum.reduceat(diagonal, block_starts), sizes)
-    floor = 1e-14 * max(float(diagonal.max(initial=0.0)), 1e-300)
-    lifted = (permuted + sp.diags(np.full(diagonal.size, floor))).tocsc()
+    tiny = 1e-14 * max(float(diagonal.max(initial=0.0)), 1e-300)
+    floor = np.where(reference > 0, 1e-14 * reference, tiny)  # keeps pivots off zero
+    lifted = (permuted + sp.diags(floor)).tocsc()
     lu = spla.splu(
         lifted, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
     )
@@ -298,7 +303,7 @@ def part_freedoms(problem, state, probes, scale):
     """``Freedoms`` of the free parts from null-space probes ``(n, k)`` in scaled unknowns."""
     names = [problem.names[i] for i in problem.free_parts]
     count = len(names)
-    blocks = probes[: problem.pose_size].reshape(count, POSE_SIZE, -1)
+    blocks = probes[: problem.pose_size].reshape(count, POSE_SIZE, probes.shape[1])
     span, _ = _span(blocks, PART_RANK_TOLERANCE)
     translation, rotation = span[:, :3], span[:, 3:]
     u, s, vt = np.linalg.svd(rotation, full_matrices=True)
@@ -425,21 +430,46 @@ def redundant_instances(jacobian, owner, count, ordering, blocks, nullity_of_all
     return Redundancy(found)
 
 
-def diagnose(problem, state, tolerance=1e-10, rng=None):
-    """Freedoms, redundant and conflicting constraints of a problem at a state.
+def dense_redundant(jacobian, owner, count):
+    """Instances whose rows lie in the span of those before them, by a dense SVD each."""
+    basis = np.zeros((jacobian.shape[1], 0))
+    starts = np.searchsorted(owner, np.arange(count + 1))
+    redundant = []
+    for instance in range(count):
+        rows = jacobian[starts[instance] : starts[instance + 1]]
+        scale = np.abs(rows).max(initial=0.0)
+        if scale == 0.0:
+            continue
+        rest = rows.T - basis @ (basis.T @ rows.T)
+        u, singular, _ = np.linalg.svd(rest, full_matrices=False)
+        new = u[:, singular > DENSE_TOLERANCE * max(1.0, scale)]
+        if new.shape[1] == 0:
+            redundant.append(instance)
+        basis = np.hstack([basis, new])
+    return Redundancy(redundant)
 
-    ``tolerance`` is the energy below which a constraint counts as satisfied.
-    """
-    jacobian, owner, scale = _scaled_rows(problem, state)
+
+def _dense(jacobian, owner, count, rng):
+    """``(dof, null vectors (n, PROBES), Redundancy)`` from a dense SVD of ``J``."""
+    dense = jacobian.toarray()
+    n = dense.shape[1]
+    basis = np.eye(n)
+    if dense.shape[0]:
+        _, singular, vt = np.linalg.svd(dense, full_matrices=True)
+        rank = int(np.sum(singular > DENSE_TOLERANCE * max(1.0, singular.max(initial=0.0))))
+        basis = vt[rank:].T
+    probes = basis @ rng.normal(size=(basis.shape[1], PROBES))
+    return basis.shape[1], probes, dense_redundant(dense, owner, count)
+
+
+def _sparse(problem, jacobian, owner, count, rng):
+    """``(dof, null vectors (n, PROBES), Redundancy)`` from the leaf-first ``LDL^T``."""
     normal = (jacobian.T @ jacobian).tocsc()
     parts = instance_parts(problem)
     order, starts = elimination_order(problem, parts)
-    lu, free = factor(normal, order, starts) if problem.size else (None, np.zeros(0, bool))
+    lu, free = factor(normal, order, starts)
     dof = int(np.count_nonzero(free))
-    rng = rng or np.random.default_rng(0)
     probes = null_vectors(lu, free, order, PROBES, rng) if dof else np.zeros((problem.size, PROBES))
-    which, instance = problem.instances()
-    labels = [b.label for b in problem.bindings]
     blocks = np.concatenate(
         [
             np.arange(problem.pose_size) // POSE_SIZE,
@@ -447,8 +477,27 @@ def diagnose(problem, state, tolerance=1e-10, rng=None):
         ]
     )
     search = redundant_instances(
-        jacobian, owner, len(which), lambda k: elimination_order(problem, parts, k), blocks, dof
+        jacobian, owner, count, lambda k: elimination_order(problem, parts, k), blocks, dof
     )
+    return dof, probes, search
+
+
+def diagnose(problem, state, tolerance=1e-10, rng=None, dense_limit=DENSE_LIMIT):
+    """Freedoms, redundant and conflicting constraints of a problem at a state.
+
+    ``tolerance`` is the energy below which a constraint counts as satisfied. Up to
+    ``dense_limit`` unknowns a dense SVD of the scaled Jacobian decides the ranks (at
+    ``DENSE_TOLERANCE`` of its largest singular value), above it the leaf-first
+    factorization; both give the per-part freedoms from random null vectors.
+    """
+    jacobian, owner, scale = _scaled_rows(problem, state)
+    which, instance = problem.instances()
+    rng = rng or np.random.default_rng(0)
+    if problem.size <= dense_limit:
+        dof, probes, search = _dense(jacobian, owner, len(which), rng)
+    else:
+        dof, probes, search = _sparse(problem, jacobian, owner, len(which), rng)
+    labels = [b.label for b in problem.bindings]
     redundant = [
         Finding(labels[which[i]], int(which[i]), int(instance[i])) for i in search.instances
     ]

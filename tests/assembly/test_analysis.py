@@ -138,4 +138,19 @@ def test_the_count_agrees_with_a_dense_svd(build):
     jacobian, _, _ = _scaled_rows(problem, result.state)
     singular = np.linalg.svd(jacobian.toarray(), compute_uv=False)
     dense = problem.size - int(np.sum(singular > 1e-8 * singular.max()))
-    assert diagnose(problem, result.state).dof == dense
+    assert diagnose(problem, result.state, dense_limit=0).dof == dense
+
+
+def test_the_sparse_and_the_dense_analysis_find_the_same_freedoms_and_redundancy():
+    problem, _ = examples.ring(40)
+    result = solve(problem, "newton")
+    sparse = diagnose(problem, result.state, dense_limit=0)
+    dense = diagnose(problem, result.state)
+    assert sparse.dof == dense.dof == 0
+    assert [(f.binding, f.instance) for f in sparse.redundant] == [(0, 39)]
+    assert [(f.binding, f.instance) for f in dense.redundant] == [(0, 39)]
+    problem, _ = examples.chain(80)
+    sparse = diagnose(problem, problem.initial_state(), dense_limit=0)
+    dense = diagnose(problem, problem.initial_state())
+    assert sparse.dof == dense.dof == 79
+    np.testing.assert_array_equal(sparse.freedoms.counts, dense.freedoms.counts)
