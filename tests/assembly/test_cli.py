@@ -225,3 +225,29 @@ def test_check_says_where_a_rough_start_leaves_redundancy_unsearched(tmp_path):
     assert status == 0, err
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["redundant"] == [] and report["redundancy_complete"]
+
+
+def test_a_spec_whose_parts_are_all_fixed_checks_and_runs(tmp_path):
+    text = """
+[parts.a]
+mesh = "{pipe}"
+fixed = true
+
+[parts.b]
+mesh = "{short}"
+fixed = true
+position = [0.0, 0.0, 250.0]
+
+[[constraints]]
+type = "mate"
+a = "a.outlet"
+b = "b.inlet"
+"""
+    spec = chain_spec(tmp_path, text)
+    status, out, err = assemble("check", spec)
+    assert status == 0, err
+    assert "0 unknowns" in out and "0 degrees of freedom left" in out
+    status, out, err = assemble("run", spec, "-o", tmp_path / "out")
+    assert status == 0, err
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["dof"] == {} and report["constraints"][0]["satisfied"]
