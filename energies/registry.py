@@ -65,7 +65,6 @@ class Key:
     default: object = REQUIRED
     side: str | None = None  # the term side a feature key binds
     option: bool = False  # one value per term
-    positive: bool = False  # numbers: must be > 0
 
     @property
     def required(self):
@@ -97,9 +96,6 @@ class EnergyType:
     build: Callable
     check: Callable | None = None
     uv_start: Callable | None = None
-
-    def key(self, name):
-        return next(k for k in self.keys if k.name == name)
 
     @property
     def count_key(self):

@@ -413,7 +413,7 @@ def _resolve(check, spec, key, value, where):
     """The value of one key by its kind; feature kinds give ``(part, value)``."""
     kind = key.kind
     if kind == "number":
-        return float(check.number(value, where, positive=key.positive))
+        return float(check.number(value, where))
     if kind == "angle":
         return math.radians(check.number(value, where))
     if kind == "count":
