@@ -230,6 +230,12 @@ class Problem:
         scale[: self.pose_size].reshape(-1, POSE_SIZE)[:, :3] = self.sizes[self.free_parts, None]
         return scale
 
+    def block_sizes(self):
+        """Sizes of the unknowns' blocks in column order: 6 per free part, 2 per uv pair."""
+        return np.concatenate(
+            [np.full(len(self.free_parts), POSE_SIZE), np.full(len(self._uv_start), UV_SIZE)]
+        ).astype(np.int64)
+
     def column_names(self):
         """A readable name per unknown, e.g. ``elbow.tx`` or ``uv3.u``."""
         names = []

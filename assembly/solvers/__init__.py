@@ -1,10 +1,12 @@
 """One entry point for every minimizer: ``solve(problem, method=..., **options)``.
 
 ``SOLVERS`` maps method names to solvers; ``nlopt:<ALGORITHM>`` names any nlopt
-algorithm. Shared options: ``tolerance`` (energy, 1e-10), ``max_iterations`` (200),
-``gradient_tolerance``, ``step_tolerance``, ``constraint_tolerance`` (1e-10),
-``max_escapes`` (stationary starts to leave, 4) and ``callback`` (called with every
-``Iteration``; a true return stops the run). Each method documents its own.
+algorithm. Shared options, honoured by every method: ``tolerance`` (energy, 1e-10),
+``max_iterations`` (200), ``gradient_tolerance`` (1e-12), ``step_tolerance`` (1e-14),
+``stationary_tolerance`` (1e-6), ``constraint_tolerance`` (1e-10), ``max_escapes``
+(stationary points to leave, 4) and ``callback`` (called with every ``Iteration``; a
+true return stops the run); ``base.stopping_test`` and ``base.stalled`` say how they
+are read. Each method documents its own.
 """
 
 import difflib

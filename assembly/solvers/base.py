@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from assembly.solvers.escape import escape
 from assembly.solvers.result import Iteration, SolveResult, Termination
 
 DEFAULTS = {
@@ -22,6 +23,7 @@ DEFAULTS = {
     "gradient_tolerance": 1e-12,
     "step_tolerance": 1e-14,
     "constraint_tolerance": 1e-10,
+    "stationary_tolerance": 1e-6,
     "max_escapes": 4,
     "callback": None,
 }
@@ -123,7 +125,13 @@ def scaled_gradient_norm(problem, gradient):
 
 
 def stopping_test(problem, iterate, iterations, options):
-    """The reason to stop at this iterate, or ``None`` to go on."""
+    """The reason to stop at this iterate, or ``None`` to go on.
+
+    The shared rule of every method: converged when the energy is below ``tolerance``
+    with the hard constraints within ``constraint_tolerance``; stationary when the
+    scaled gradient is below ``gradient_tolerance * max(1, E)``; a step below
+    ``step_tolerance`` (scaled) is a stall, judged by ``stalled``.
+    """
     satisfied = iterate.violation <= options["constraint_tolerance"]
     if iterate.energy <= options["tolerance"] and satisfied:
         return Termination.CONVERGED, "energy below the tolerance"
@@ -132,31 +140,43 @@ def stopping_test(problem, iterate, iterations, options):
     gradient = scaled_gradient_norm(problem, iterate.gradient)
     if gradient <= options["gradient_tolerance"] * max(1.0, iterate.energy) and satisfied:
         return Termination.STATIONARY, "gradient vanishes with energy left"
+    if iterations and iterate.step <= options["step_tolerance"]:
+        return stalled(
+            problem,
+            iterate,
+            Termination.SMALL_STEP,
+            f"step {iterate.step:.1e} below the step tolerance",
+            options,
+        )
     return None
 
 
-def escape(problem, iterate, rng):
-    """A lower state near a stationary one that is not a minimum, or ``None``.
+def stalled(problem, iterate, termination, message, options):
+    """How a run that can make no more progress ended, the same for every method.
 
-    A mate started exactly half a turn off, or a parallel constraint started exactly
-    perpendicular, has zero gradient at a maximum or saddle; first-order methods and
-    Gauss-Newton cannot leave it. Probe a few random steps of 0.01 (scaled) and take
-    the best that lowers the energy.
+    Converged when the energy is below the tolerance; stationary (a conflict) when
+    the constraints are satisfied and the scaled gradient is below
+    ``stationary_tolerance * max(1, E)``; otherwise ``termination``.
     """
-    scale = problem.variable_scale()
-    best = None
-    for _ in range(4 * max(1, min(problem.size, 16))):
-        direction = rng.normal(size=problem.size)
-        direction *= 1e-2 / np.linalg.norm(direction)
-        candidate = problem.retract(iterate.state, scale * direction)
-        energy = problem.energy(candidate)
-        if energy < iterate.energy * (1 - 1e-9) and (best is None or energy < best[0]):
-            best = (energy, candidate)
-    return None if best is None else best[1]
+    satisfied = iterate.violation <= options["constraint_tolerance"]
+    if iterate.energy <= options["tolerance"] and satisfied:
+        return Termination.CONVERGED, "energy below the tolerance"
+    gradient = scaled_gradient_norm(problem, iterate.gradient)
+    if satisfied and gradient <= options["stationary_tolerance"] * max(1.0, iterate.energy):
+        return Termination.STATIONARY, f"{message}; gradient {gradient:.1e} with energy left"
+    return termination, message
+
+
+LEAVABLE = (Termination.STATIONARY, Termination.SMALL_STEP)
 
 
 def run(solver, problem, state=None, **options):
-    """Minimize with ``solver`` from ``state`` (the problem's start by default)."""
+    """Minimize with ``solver`` from ``state`` (the problem's start by default).
+
+    Where the run would end stationary or stalled with energy left, ``escape`` looks
+    for a lower state nearby (at most ``max_escapes`` times); the move counts as an
+    iteration and the method starts afresh from there.
+    """
     options = options_with_defaults(options, solver.options)
     if getattr(problem, "has_hard", False) and not solver.takes_hard:
         raise ValueError(
@@ -175,20 +195,21 @@ def run(solver, problem, state=None, **options):
     callback = options["callback"]
     while True:
         reason = stopping_test(counted, iterate, iterations, options)
-        if reason and reason[0] is Termination.STATIONARY and escapes < options["max_escapes"]:
-            moved = escape(counted, iterate, rng)
-            if moved is not None:
-                escapes += 1
-                iterate = solver.init_state(counted, moved, options)
-                reason = None
-        if reason:
-            termination, message = reason
-            break
-        try:
-            iterate = solver.update(counted, iterate, options)
-        except Stop as stop:
-            termination, message = _stalled(counted, iterate, stop, options)
-            break
+        if reason is None:
+            try:
+                iterate = solver.update(counted, iterate, options)
+            except Stop as stop:
+                reason = stalled(counted, iterate, stop.termination, stop.message, options)
+        if reason is not None:
+            moved = None
+            if reason[0] in LEAVABLE and escapes < options["max_escapes"]:
+                moved = escape(counted, iterate.state, rng)
+            if moved is None:
+                termination, message = reason
+                break
+            escapes += 1
+            iterate = solver.init_state(counted, moved[0], options)
+            iterate.step = moved[1]
         iterations += 1
         history.append(record(counted, iterate))
         if callback is not None and callback(history[-1]):
@@ -207,21 +228,6 @@ def run(solver, problem, state=None, **options):
         start,
         history,
     )
-
-
-def _stalled(problem, iterate, stop, options):
-    """A stall at an energy below tolerance is convergence; with energy left, a conflict."""
-    satisfied = iterate.violation <= options["constraint_tolerance"]
-    if iterate.energy <= options["tolerance"] and satisfied:
-        return Termination.CONVERGED, "energy below the tolerance"
-    gradient = scaled_gradient_norm(problem, iterate.gradient)
-    if (
-        stop.termination is Termination.SMALL_STEP
-        and satisfied
-        and gradient <= 1e-6 * max(1.0, iterate.energy)
-    ):
-        return Termination.STATIONARY, f"{stop.message}; gradient {gradient:.1e} with energy left"
-    return stop.termination, stop.message
 
 
 def record(problem, iterate):

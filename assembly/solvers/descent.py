@@ -1,27 +1,70 @@
 """Steepest descent and nonlinear conjugate gradient on the pose manifold.
 
-Both work in scaled increments: a translation is measured in units of its part's
-size, so that millimetres and radians do not fight. With ``D = diag(scale^2)`` the
-steepest-descent direction is ``-D g``. Each step starts at the minimizer of the
-Gauss-Newton model along the direction and backtracks (Armijo) from there.
+Both are first-order methods, preconditioned by the Gauss-Newton blocks of the
+unknowns (``preconditioner="blocks"``, the default): the metric is
+``M = B + e diag(1 / scale^2)`` with ``B`` the 6x6 block of ``J^T J`` of each free
+part (2x2 of each surface parameter pair) and ``e`` a millionth of its mean scaled
+curvature, so that each part moves as if alone and millimetres, radians and stiff
+or weak terms do not fight. The steepest-descent direction is ``-M^-1 g``.
+``preconditioner="incomplete"`` takes an incomplete LU factorization of all of
+``J^T J + e diag(1 / scale^2)`` (drop tolerance 1e-4) instead: it couples the parts,
+so that long chains converge in tens of iterations instead of thousands, and it is
+exact, and the method Gauss-Newton with a line search, where nothing is dropped.
+``preconditioner="none"`` uses the scaled metric ``M = diag(1 / scale^2)`` alone.
+Each step starts at the minimizer of the Gauss-Newton model along the direction and
+backtracks (Armijo) from there.
 """
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from assembly.solvers.base import Stop, armijo, model_step
 from assembly.solvers.result import Termination
+
+PRECONDITIONERS = ("blocks", "incomplete", "none")
+
+
+def check_preconditioner(name, options):
+    if options["preconditioner"] not in PRECONDITIONERS:
+        raise ValueError(
+            f"{name}: preconditioner is one of {', '.join(PRECONDITIONERS)}, "
+            f"got {options['preconditioner']!r}"
+        )
+
+
+def metric_inverse(problem, iterate, options):
+    """A function ``g (n,) -> M^-1 g`` of the method's metric at ``iterate``."""
+    inverse_scale = problem.variable_scale() ** 2
+    if options["preconditioner"] == "none":
+        return lambda gradient: inverse_scale * gradient
+    normal = (iterate.jacobian.T @ iterate.jacobian).tocoo()
+    curvature = normal.diagonal() * inverse_scale
+    floor = 1e-6 * max(float(curvature.mean()) if curvature.size else 0.0, 1e-300)
+    if options["preconditioner"] == "incomplete":
+        matrix = sp.csc_matrix(normal) + sp.diags(floor / inverse_scale)
+        return spla.spilu(matrix, drop_tol=1e-4, fill_factor=4, permc_spec="MMD_AT_PLUS_A").solve
+    sizes = problem.block_sizes()
+    block = np.repeat(np.arange(sizes.size), sizes)
+    inside = block[normal.row] == block[normal.col]
+    diagonal_blocks = sp.csc_matrix(
+        (normal.data[inside], (normal.row[inside], normal.col[inside])), shape=normal.shape
+    )
+    factor = spla.splu(diagonal_blocks + sp.diags(floor / inverse_scale), permc_spec="NATURAL")
+    return factor.solve
 
 
 class SteepestDescent:
     name = "sd"
     takes_hard = False
-    options = {}
+    options = {"preconditioner": "blocks"}
 
     def init_state(self, problem, state, options):
+        check_preconditioner(self.name, options)
         return problem.iterate(state)
 
     def update(self, problem, iterate, options):
-        direction = -(problem.variable_scale() ** 2) * iterate.gradient
+        direction = -metric_inverse(problem, iterate, options)(iterate.gradient)
         new, _ = armijo(problem, iterate, direction, model_step(iterate, direction))
         return new
 
@@ -29,36 +72,39 @@ class SteepestDescent:
 class ConjugateGradient:
     """Polak-Ribiere+ (``beta="pr"``, the default) or Fletcher-Reeves (``beta="fr"``).
 
-    The direction restarts along the steepest descent every ``restart`` iterations
-    (default: the number of unknowns) and whenever it stops being a descent direction.
+    In the metric ``M`` of the module: ``beta = g^T M^-1 (g - g_old) / g_old^T M^-1 g_old``
+    (PR+, floored at 0). The direction restarts along the steepest descent every
+    ``restart`` iterations (default: the number of unknowns) and whenever it stops
+    being a descent direction.
     """
 
     name = "cg"
     takes_hard = False
-    options = {"beta": "pr", "restart": None}
+    options = {"beta": "pr", "restart": None, "preconditioner": "blocks"}
 
     def init_state(self, problem, state, options):
         if options["beta"] not in ("pr", "fr"):
             raise ValueError(f"cg: beta is 'pr' or 'fr', got {options['beta']!r}")
+        check_preconditioner(self.name, options)
         iterate = problem.iterate(state)
         iterate.memory.update(direction=None, since_restart=0)
         return iterate
 
     def update(self, problem, iterate, options):
-        metric = problem.variable_scale() ** 2
-        steepest = -metric * iterate.gradient
+        preconditioned = metric_inverse(problem, iterate, options)(iterate.gradient)
+        steepest = -preconditioned
         previous = iterate.memory["direction"]
         restart_every = options["restart"] or problem.size
         direction = steepest
         since_restart = 0
         if previous is not None and iterate.memory["since_restart"] < restart_every:
-            old_gradient = iterate.memory["gradient"]
-            denominator = float(old_gradient @ (metric * old_gradient))
+            old_gradient, old_preconditioned = iterate.memory["gradient"]
+            denominator = float(old_gradient @ old_preconditioned)
             if options["beta"] == "pr":
-                beta = float(iterate.gradient @ (metric * (iterate.gradient - old_gradient)))
+                beta = float(preconditioned @ (iterate.gradient - old_gradient))
                 beta = max(0.0, beta / denominator)
             else:
-                beta = float(iterate.gradient @ (metric * iterate.gradient)) / denominator
+                beta = float(iterate.gradient @ preconditioned) / denominator
             candidate = steepest + beta * previous
             if candidate @ iterate.gradient < 0:
                 direction = candidate
@@ -73,6 +119,8 @@ class ConjugateGradient:
         if not np.isfinite(new.energy):
             raise Stop(Termination.FAILED, "the energy is not finite")
         new.memory.update(
-            direction=direction, gradient=iterate.gradient, since_restart=since_restart
+            direction=direction,
+            gradient=(iterate.gradient, preconditioned),
+            since_restart=since_restart,
         )
         return new

@@ -13,13 +13,14 @@ import nlopt
 import numpy as np
 
 from assembly.solvers.base import (
+    LEAVABLE,
     Counted,
-    Iterate,
     finish,
     options_with_defaults,
     record,
-    scaled_gradient_norm,
+    stalled,
 )
+from assembly.solvers.escape import escape
 from assembly.solvers.result import Termination
 
 TAKES_EQUALITY = {
@@ -95,44 +96,85 @@ class NloptSolver:
             )
 
     def solve(self, problem, state=None, **options):
+        """Minimize as ``base.run`` does, with nlopt's algorithm between escapes.
+
+        An iteration is an evaluation that improves on the best point so far: lower
+        violation of the hard constraints while they are violated, lower energy once
+        they hold. The run stops by the shared rules (``base.stalled``) and leaves a
+        stationary point by ``escape`` as the other methods do.
+        """
         options = options_with_defaults(options, self.options)
         self.check_hard(problem)
         counted = Counted(problem)
         start_time = time.perf_counter()
-        start = problem.initial_state() if state is None else state
+        state = problem.initial_state() if state is None else state
+        best = counted.iterate(state)
+        initial_energy = best.energy
+        history = [record(counted, best)]
+        rng = np.random.default_rng(0)
+        escapes = 0
+        while True:
+            best, termination, message = self._optimize(counted, best, history, options)
+            if termination not in LEAVABLE or escapes >= options["max_escapes"]:
+                break
+            moved = escape(counted, best.state, rng)
+            if moved is None:
+                break
+            escapes += 1
+            best = counted.iterate(moved[0])
+            best.step = moved[1]
+            history.append(record(counted, best))
+        if escapes:
+            message += f" (left {escapes} stationary start{'s' if escapes > 1 else ''})"
+        return finish(
+            self.name,
+            counted,
+            best,
+            initial_energy,
+            termination,
+            message,
+            len(history) - 1,
+            start_time,
+            history,
+        )
+
+    def _optimize(self, problem, start, history, options):
+        """One nlopt run from ``start``: ``(best iterate, termination, message)``."""
         n = problem.size
-        cache = {}
+        scale = problem.variable_scale()
+        cache = {np.zeros(n).tobytes(): (start, problem.retraction_jacobian(np.zeros(n)))}
+        tolerance = options["constraint_tolerance"]
+        best = {"iterate": start, "x": np.zeros(n)}
+        stop = {"reason": None}
 
         def at(x):
             key = x.tobytes()
             if key not in cache:
                 cache.clear()
                 chart = problem.retraction_jacobian(x)
-                cache[key] = (counted.iterate(problem.retract(start, x)), chart)
+                cache[key] = (problem.iterate(problem.retract(start.state, x)), chart)
             return cache[key]
 
-        first = at(np.zeros(n))[0]
-        initial_energy = first.energy
-        history = [record(counted, first)]
-        best = {"iterate": first, "x": np.zeros(n)}
-        callback = options["callback"]
-        stopped = {"by_callback": False}
+        def consider(iterate, x):
+            if not _improves(iterate, best["iterate"], tolerance):
+                return
+            iterate.step = float(np.linalg.norm((x - best["x"]) / scale))
+            best.update(iterate=iterate, x=x.copy())
+            history.append(record(problem, iterate))
+            if options["callback"] is not None and options["callback"](history[-1]):
+                stop["reason"] = (Termination.STOPPED, "the callback asked to stop")
+            elif len(history) - 1 >= options["max_iterations"]:
+                done = len(history) - 1
+                stop["reason"] = (Termination.MAX_ITERATIONS, f"stopped after {done} iterations")
 
         def objective(x, grad):
             iterate, chart = at(x)
             if grad.size:
                 grad[:] = chart.T @ iterate.gradient
-            if stopped["by_callback"]:
-                return iterate.energy
-            history.append(record(counted, iterate))
-            feasible = iterate.violation <= max(
-                options["constraint_tolerance"], best["iterate"].violation
-            )
-            if feasible and iterate.energy <= best["iterate"].energy:
-                best.update(iterate=iterate, x=x.copy())
-            if callback is not None and callback(history[-1]):
-                stopped["by_callback"] = True
-                opt.force_stop()
+            if stop["reason"] is None:
+                consider(iterate, x)
+                if stop["reason"] is not None:
+                    opt.force_stop()
             return iterate.energy
 
         opt = nlopt.opt(getattr(nlopt, self.algorithm), n)
@@ -140,16 +182,11 @@ class NloptSolver:
         self._configure(opt, problem, options)
         if getattr(problem, "has_hard", False):
             self._add_constraints(opt, problem, at, options)
-        termination, message = None, ""
+        termination, message = Termination.SMALL_STEP, ""
         try:
             x = opt.optimize(np.zeros(n))
             code = opt.last_optimize_result()
-            iterate = at(x)[0]
-            if (
-                iterate.violation <= best["iterate"].violation
-                or iterate.energy < best["iterate"].energy
-            ):
-                best.update(iterate=iterate, x=x)
+            consider(at(x)[0], x)
             message = f"nlopt: {_CODES.get(code, str(code))}"
             if code == nlopt.MAXEVAL_REACHED:
                 termination = Termination.MAX_ITERATIONS
@@ -162,28 +199,12 @@ class NloptSolver:
                 f"nlopt failed ({type(error).__name__}{': ' + str(error) if str(error) else ''})"
             )
             termination = Termination.FAILED
-        if stopped["by_callback"]:
-            termination, message = Termination.STOPPED, "the callback asked to stop"
-        final = best["iterate"]
-        if termination is None:
-            termination = self._classify(counted, final, options)
-        elif termination is Termination.FAILED:
-            if self._classify(counted, final, options) is Termination.CONVERGED:
-                termination = Termination.CONVERGED
-        elif termination is Termination.MAX_ITERATIONS:
-            if self._classify(counted, final, options) is Termination.CONVERGED:
-                termination = Termination.CONVERGED
-        return finish(
-            self.name,
-            counted,
-            final,
-            initial_energy,
-            termination,
-            message,
-            counted.evaluations,
-            start_time,
-            history,
-        )
+        if stop["reason"] is not None:
+            termination, message = stop["reason"]
+            if termination is Termination.STOPPED:
+                return best["iterate"], termination, message
+        termination, message = stalled(problem, best["iterate"], termination, message, options)
+        return best["iterate"], termination, message
 
     def _configure(self, opt, problem, options):
         limit = options["max_evaluations"]
@@ -233,17 +254,14 @@ class NloptSolver:
         if sample.inequality.size:
             opt.add_inequality_mconstraint(inequality, np.full(sample.inequality.size, tolerance))
 
-    @staticmethod
-    def _classify(problem, iterate: Iterate, options):
-        satisfied = iterate.violation <= options["constraint_tolerance"]
-        if iterate.energy <= options["tolerance"] and satisfied:
-            return Termination.CONVERGED
-        if not satisfied:
-            return Termination.SMALL_STEP
-        gradient = scaled_gradient_norm(problem, iterate.gradient)
-        if not getattr(problem, "has_hard", False) and gradient <= 1e-6 * max(1.0, iterate.energy):
-            return Termination.STATIONARY
-        return Termination.SMALL_STEP
+
+def _improves(iterate, best, tolerance):
+    """Lower violation while the hard constraints are violated, lower energy once they hold."""
+    if best.violation > tolerance:
+        return iterate.violation < best.violation or (
+            iterate.violation <= tolerance and iterate.energy < best.energy
+        )
+    return iterate.violation <= tolerance and iterate.energy < best.energy
 
 
 def _row_space(jacobian):

@@ -40,6 +40,10 @@ class VectorProblem:
     def variable_scale(self):
         return np.ones(self.size)
 
+    def block_sizes(self):
+        """Every unknown its own block: no structure to exploit."""
+        return np.ones(self.size, dtype=np.int64)
+
     def instance_residuals(self, state):
         return [np.abs(self._residual(state))]
 

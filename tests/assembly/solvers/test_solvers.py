@@ -26,7 +26,7 @@ def test_every_method_closes_the_rectangular_loop(method):
     assert result.energy < (1e-8 if first_order else 1e-12)
     assert result.initial_energy > 0.1
     assert result.method == method and result.status == "converged"
-    assert result.iterations == len(result.history) - 1 or method.startswith("nlopt")
+    assert result.iterations == len(result.history) - 1
     assert result.evaluations >= result.iterations
     assert result.seconds > 0
     assert set(result.poses) == {p.name for p in problem.parts}
@@ -84,12 +84,12 @@ def test_newton_reaches_the_rosenbrock_minimum_to_1e_10():
 
 # Pinned on one small problem so that a silent change of algorithm shows.
 PINNED = {
-    "sd": (1196, 1208),
-    "cg": (29, 47),
+    "sd": (109, 120),
+    "cg": (31, 48),
     "newton": (18, 28),
     "sqp": (10, 33),
-    "nlopt:LD_LBFGS": (54, 54),
-    "nlopt:LD_SLSQP": (48, 48),
+    "nlopt:LD_LBFGS": (38, 54),
+    "nlopt:LD_SLSQP": (34, 48),
 }
 
 
