@@ -26,15 +26,19 @@ whose default is ``None`` may be left out; constraints that give it and those th
 not become separate terms too.
 """
 
+import functools
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+import trimesh
 
 from energies.implicit import MeshImplicit
+from energies.surfaces import Plane
 from energies.terms import (
     AxisParallel,
     Distance,
+    FaceOnPlane,
     Mate,
     NoPenetration,
     PointOnSurface,
@@ -75,6 +79,8 @@ class Key:
 class EnergyType:
     """A constraint type of the spec and how its constraints become one term.
 
+    ``term`` is the class of the term, or a tuple of the classes it may be.
+
     ``build(columns, options, count) -> term`` of ``count`` instances: ``columns`` maps
     every key that is not an option to its values over the instances, stacked
     (``(m, 3)`` points and vectors, ``(m,)`` numbers, a list of ``m`` ports; a
@@ -84,18 +90,20 @@ class EnergyType:
     ``(part, value)`` pairs (part an opaque handle, ``None`` for the world) and whose
     other keys hold values; it returns them, rearranged where the term needs it (sides
     swapped, say), or raises ``Invalid``.
-    ``uv_start(values, a_from_b, centre_b)``, for terms with ``uv_sides``: the starting
-    surface parameters ``(2,)`` of each uv side of one constraint (``values`` by key,
-    without parts), given ``b``'s pose in ``a``'s frame ``(4, 4)`` and the centre of
-    ``b``'s mesh ``(3,)`` in ``b``'s frame.
+    ``start(values, a_from_b, bounds_a, bounds_b)`` sees one constraint at the start
+    (``values`` by key, without parts; ``b``'s pose in ``a``'s frame ``(4, 4)``; the
+    bounding box ``(2, 3)`` of each side's mesh in its own frame, zeros for the world)
+    and returns a dict: under ``"uv"`` the starting surface parameters ``(2,)`` of each
+    uv side of the term, under any other name a column that ``build`` finds stacked
+    beside the keys'.
     """
 
     name: str
-    term: type
+    term: type | tuple
     keys: tuple
     build: Callable
     check: Callable | None = None
-    uv_start: Callable | None = None
+    start: Callable | None = None
 
     @property
     def count_key(self):
@@ -135,18 +143,90 @@ def _check_contact(values):
     return values
 
 
-def _contact_uv(values, a_from_b, centre_b):
-    """Each surface's point nearest the other part: a's nearest b's centre, b's nearest that."""
+def _contact_start(values, a_from_b, bounds_a, bounds_b):
+    """Where a contact starts: the sliding points, or the face of a mesh seated on a plane.
+
+    A sliding point starts at a's point nearest b's centre, b's at its point nearest
+    that. A plane of ``a`` against a mesh ``b`` seats a flat face of the mesh instead:
+    the one that most nearly faces the plane, the nearest to the plane's point under
+    the smaller part's centre among those that face it alike (``seat_face``:
+    ``SEAT_SAMPLES`` samples of it and its normal, in b's frame).
+    """
     surface_a, surface_b = values["a"], values["b"]
+    b_from_a = np.linalg.inv(a_from_b)
+    centre_b = bounds_b.mean(axis=0)
     uv_a = surface_a.project((a_from_b[:3, :3] @ centre_b + a_from_b[:3, 3])[None])[0]
     if isinstance(surface_b, MeshImplicit):
-        return [uv_a]
+        if not isinstance(surface_a, Plane):
+            return {"uv": [uv_a]}
+        smaller_a = np.ptp(bounds_a, axis=0).max() < np.ptp(bounds_b, axis=0).max()
+        if smaller_a:
+            uv_a = surface_a.project(bounds_a.mean(axis=0)[None])[0]
+        point_a = surface_a.evaluate(uv_a[None]).point[0]
+        point_b = b_from_a[:3, :3] @ point_a + b_from_a[:3, 3]
+        facing = -(b_from_a[:3, :3] @ surface_a.axis)
+        face, normal = seat_face(surface_b, point_b, facing)
+        return {"face": face, "face_normal": normal}
     point_a = surface_a.evaluate(uv_a[None]).point[0]
-    b_from_a = np.linalg.inv(a_from_b)
-    return [uv_a, surface_b.project((b_from_a[:3, :3] @ point_a + b_from_a[:3, 3])[None])[0]]
+    point_b = b_from_a[:3, :3] @ point_a + b_from_a[:3, 3]
+    return {"uv": [uv_a, surface_b.project(point_b[None])[0]]}
+
+
+SEAT_SAMPLES = 32
+ASIDE = 10.0
+
+
+@functools.cache
+def _flat_faces(implicit):
+    """Flat faces of a mesh: ``(label of each triangle (F,), normal of each face (G, 3))``.
+
+    Coplanar neighbouring triangles form one face (trimesh's facets); a triangle in
+    none is a face of its own.
+    """
+    mesh = trimesh.Trimesh(implicit.vertices, implicit.faces, process=False)
+    label = np.full(len(mesh.faces), -1, dtype=np.int64)
+    for index, facet in enumerate(mesh.facets):
+        label[facet] = index
+    alone = np.flatnonzero(label < 0)
+    label[alone] = len(mesh.facets) + np.arange(alone.size)
+    first = np.zeros(label.max() + 1, dtype=np.int64)
+    first[label[::-1]] = np.arange(len(label))[::-1]
+    return label, implicit.face_normals[first]
+
+
+def seat_face(implicit, point, facing, samples=SEAT_SAMPLES):
+    """``SEAT_SAMPLES`` area-weighted samples ``(K, 3)`` of a mesh's flat face and its normal.
+
+    The face is, among those whose normal is within 60 degrees of ``facing (3,)`` (mesh
+    frame), the one of least score: where the line through ``point (3,)`` along
+    ``facing`` crosses the plane of each of its triangles, the distance along the line
+    plus ``ASIDE`` times the distance from the crossing to the triangle, plus ``1 -
+    cos`` of the face's turn from ``facing`` times the mesh's diagonal. That is the face
+    most nearly facing the plane, and of those that face it alike the one straight
+    across from ``point``. ``ValueError`` where none faces it.
+    """
+    label, normals = _flat_faces(implicit)
+    candidates = np.flatnonzero(normals[label] @ facing > 0.5)
+    if candidates.size == 0:
+        raise ValueError("the mesh has no flat face that faces the plane")
+    triangles = implicit.vertices[implicit.faces[candidates]]
+    normal = implicit.face_normals[candidates]
+    along = np.einsum("ij,ij->i", triangles[:, 0] - point, normal) / (normal @ facing)
+    crossing = point + along[:, None] * facing
+    aside = np.linalg.norm(trimesh.triangles.closest_point(triangles, crossing) - crossing, axis=1)
+    turned = implicit.scale * (1.0 - normals[label[candidates]] @ facing)
+    score = np.abs(along) + ASIDE * aside + turned
+    chosen = label[candidates[np.argmin(score)]]
+    face = trimesh.Trimesh(implicit.vertices, implicit.faces[label == chosen], process=False)
+    drawn, _ = trimesh.sample.sample_surface(face, samples, seed=np.random.default_rng(0))
+    return drawn, normals[chosen]
 
 
 def _build_contact(columns, options, count):
+    if "face" in columns:
+        return FaceOnPlane(
+            options["a"], columns["face"], columns["face_normal"], options["normal_weight"]
+        )
     return SurfaceContact(options["a"], options["b"], options["normal_weight"], count=count)
 
 
@@ -184,7 +264,7 @@ ENERGIES = {
         ),
         EnergyType(
             "surface_contact",
-            SurfaceContact,
+            (SurfaceContact, FaceOnPlane),
             (
                 Key("a", "surface", side="a", option=True),
                 Key("b", "surface", side="b", option=True),
@@ -192,7 +272,7 @@ ENERGIES = {
             ),
             _build_contact,
             check=_check_contact,
-            uv_start=_contact_uv,
+            start=_contact_start,
         ),
         EnergyType(
             "fit",

@@ -393,3 +393,63 @@ class SurfaceContact:
         jac_b = np.concatenate([jac_b_distance, s * direction_jacobian(nb)], axis=1)
         uv_a = np.concatenate([gradient[:, None, :] @ pa_uv, s * na_uv], axis=1)
         return Evaluation(values, (jac_a, jac_b), (uv_a,))
+
+
+class FaceOnPlane:
+    """A flat face of part ``b`` seated on a plane of part ``a``, normals opposed.
+
+    The face is given by ``K`` samples ``points (m, K, 3)`` and its outward normal
+    ``normals (m, 3)``, both in ``b``'s frame; the plane (``energies.surfaces.Plane``)
+    in ``a``'s. ``c = [d_1 .. d_K / sqrt(K), s (N_a + N_b)]`` (``K + 3`` rows) with
+    ``d_k = N_a . (x_k - O_a)`` the height of sample ``k`` over the plane and
+    ``s = sqrt(normal_weight)``: the energy is the mean squared height of the face
+    plus ``normal_weight * 2 (1 + N_a . N_b)``, as for a sliding contact, and it is
+    smooth, so that a face seats flat however the plane's part is meshed.
+    """
+
+    sides = ("a", "b")
+    uv_sides = ()
+    inequality = False
+
+    def __init__(self, plane, points, normals, normal_weight=1.0):
+        self.plane = plane
+        self.points = np.asarray(points, dtype=float)
+        self.count, samples = self.points.shape[:2]
+        self.normals = np.asarray(normals, dtype=float).reshape(self.count, 3)
+        self.size = samples + 3
+        self.sample_scale = 1.0 / np.sqrt(samples)
+        self.normal_scale = float(np.sqrt(normal_weight))
+
+    def _geometry(self, poses):
+        (ra, ta), (rb, tb) = poses
+        m = self.count
+        ra, rb = np.broadcast_to(ra, (m, 3, 3)), np.broadcast_to(rb, (m, 3, 3))
+        origin, origin_offset = _points(ra, ta, self.plane.origin)
+        na = _directions(ra, self.plane.axis, m)
+        offsets = np.einsum("mij,mkj->mki", rb, self.points)
+        samples = offsets + np.broadcast_to(tb, (m, 3))[:, None, :]
+        nb = _directions(rb, self.normals, m)
+        heights = np.einsum("mki,mi->mk", samples - origin[:, None, :], na)
+        values = np.concatenate(
+            [self.sample_scale * heights, self.normal_scale * (na + nb)], axis=1
+        )
+        return values, origin, origin_offset, na, samples, offsets, nb
+
+    def values(self, poses, uv=()):
+        return self._geometry(poses)[0]
+
+    def evaluate(self, poses, uv=()):
+        values, origin, origin_offset, na, samples, offsets, nb = self._geometry(poses)
+        m, k = offsets.shape[:2]
+        d_na = direction_jacobian(na)
+        height_a = (
+            np.einsum("mki,mij->mkj", samples - origin[:, None, :], d_na)
+            - np.einsum("mi,mij->mj", na, point_jacobian(origin_offset))[:, None, :]
+        )
+        points_b = point_jacobian(offsets.reshape(-1, 3)).reshape(m, k, 3, 6)
+        height_b = np.einsum("mi,mkij->mkj", na, points_b)
+        jac_a = np.concatenate([self.sample_scale * height_a, self.normal_scale * d_na], axis=1)
+        jac_b = np.concatenate(
+            [self.sample_scale * height_b, self.normal_scale * direction_jacobian(nb)], axis=1
+        )
+        return Evaluation(values, (jac_a, jac_b))

@@ -1,7 +1,7 @@
 """Gauss-Newton / Levenberg-Marquardt on the sparse normal equations.
 
 Each iteration solves ``(J^T J + lambda D) delta = -J^T r`` with Marquardt's scaling
-``D = diag(J^T J)`` (floored, so that unconstrained freedoms stay solvable) and accepts
+``D = diag(J^T J)`` (floored, see below) and accepts
 the step when the energy falls. The damping follows the residual,
 ``lambda = mu |r| / |r_0|`` (Fan & Yuan's choice), with ``mu`` adapted by the gain ratio
 ``rho`` of actual to predicted reduction: times 4 when ``rho < 1/4``, a quarter when
@@ -9,6 +9,12 @@ the step when the energy falls. The damping follows the residual,
 keeps quadratic convergence where the Jacobian is singular at the solution (free spins,
 singular loops) and on chains whose stiffness spans many orders of magnitude, while
 exact symmetries get no roundoff-sized steps amplified by a tiny damping.
+
+The scaling ``D`` is floored, in scaled units (part sizes and radians), at a hundredth
+of the stiffest entry of the same part's block. Unfloored, a freedom that the terms
+hardly see (a seated face sliding in its plane, once the face is level) gets a
+damping near zero, and the step, which damping makes ``D``-orthogonal rather than
+orthogonal to the free directions, sends the part far along them.
 
 The linear solve is a sparse direct factorization (SuperLU) up to ``direct_limit``
 unknowns and preconditioned conjugate gradients (block-Jacobi on 6x6 pose blocks)
@@ -21,6 +27,8 @@ import scipy.sparse.linalg as spla
 
 from assembly.solvers.base import Stop
 from assembly.solvers.result import Termination
+
+BLOCK_FLOOR = 1e-2  # of the stiffest scaled diagonal entry of the same block
 
 
 class LevenbergMarquardt:
@@ -46,8 +54,16 @@ class LevenbergMarquardt:
         normal = (jac.T @ jac).tocsr()
         rhs = -(jac.T @ iterate.residual)
         diagonal = normal.diagonal()
-        floor = 1e-10 * max(float(diagonal.max(initial=0.0)), 1e-300)
-        scaling = np.maximum(diagonal, floor)
+        scale = problem.variable_scale()
+        scaled = diagonal * scale**2
+        sizes = problem.block_sizes()
+        block = np.repeat(np.arange(sizes.size), sizes)
+        block_max = np.zeros(sizes.size)
+        np.maximum.at(block_max, block, scaled)
+        floor = np.maximum(
+            BLOCK_FLOOR * block_max[block], 1e-10 * max(float(scaled.max(initial=0.0)), 1e-300)
+        )
+        scaling = np.maximum(scaled, floor) / scale**2
         mu = iterate.memory["damping"]
         relative = np.sqrt(iterate.energy) / max(iterate.memory["start_norm"], 1e-300)
         for _ in range(options["max_rejections"]):
@@ -66,7 +82,7 @@ class LevenbergMarquardt:
                     mu *= 4.0
                 candidate = problem.iterate(state, counted=True)
                 candidate.memory.update(damping=mu, start_norm=iterate.memory["start_norm"])
-                candidate.step = float(np.linalg.norm(delta / problem.variable_scale()))
+                candidate.step = float(np.linalg.norm(delta / scale))
                 return candidate
             if predicted <= 1e-30 * max(iterate.energy, 1e-300):
                 break

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from assembly.problem import Problem
+from assembly.spec.checker import SpecError
 from assembly.spec.reading import WORLD
 from energies.registry import ENERGIES
 
@@ -102,13 +103,17 @@ def build_problem(spec):
                 columns[key.name] = np.array([c.values[key.name] for c in group])
             else:
                 columns[key.name] = [c.values[key.name] for c in group]
+        starts = _starts(energy, group, spec)
+        for name in starts[0] if starts else ():
+            if name != "uv":
+                columns[name] = np.array([start[name] for start in starts])
         term = energy.build(columns, options, int(sizes.sum()))
         sides = []
         for side in term.sides:
             index = np.array([c.sides.get(side, WORLD) for c in group], dtype=np.int64)
             sides.append(np.repeat(np.where(index == WORLD, problem.world, index), sizes))
         indices = np.array([c.index for c in group], dtype=np.int64)
-        uv = _uv_start(energy, group, spec, problem) if term.uv_sides else ()
+        uv = [np.array([s["uv"][k] for s in starts]) for k in range(len(term.uv_sides))]
         problem.add(
             term,
             sides,
@@ -125,15 +130,24 @@ def build_problem(spec):
     return problem, Placement(binding_of, start, stop, constraint_of)
 
 
-def _uv_start(energy, group, spec, problem):
-    """Starting surface parameters of each uv side, ``(m, 2)`` per side."""
+def _starts(energy, group, spec):
+    """The entry's ``start`` of each constraint of a group (see ``EnergyType``), or ``[]``."""
+    if energy.start is None:
+        return []
     starts = []
     for c in group:
         pose_a, pose_b = (
             np.eye(4) if c.sides.get(s, WORLD) == WORLD else spec.world_from_part[c.sides[s]]
             for s in ("a", "b")
         )
-        part_b = spec.parts[c.sides["b"]] if c.sides.get("b", WORLD) != WORLD else None
-        centre_b = part_b.mesh.bounds.mean(axis=0) if part_b is not None else np.zeros(3)
-        starts.append(energy.uv_start(c.values, np.linalg.inv(pose_a) @ pose_b, centre_b))
-    return [np.array([s[k] for s in starts]) for k in range(len(starts[0]))]
+        bounds = (
+            np.zeros((2, 3))
+            if c.sides.get(s, WORLD) == WORLD
+            else np.asarray(spec.parts[c.sides[s]].mesh.bounds, dtype=float)
+            for s in ("a", "b")
+        )
+        try:
+            starts.append(energy.start(c.values, np.linalg.inv(pose_a) @ pose_b, *bounds))
+        except ValueError as error:
+            raise SpecError(spec.path, c.where, str(error)) from None
+    return starts

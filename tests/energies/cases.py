@@ -15,6 +15,7 @@ from energies.surfaces import Cone, Cylinder, Plane, Sphere, Torus
 from energies.terms import (
     AxisParallel,
     Distance,
+    FaceOnPlane,
     Mate,
     NoPenetration,
     PointOnSurface,
@@ -188,12 +189,48 @@ def surface_contact_mesh(rng, m=1):
     return SurfaceContact(sphere, box_mesh(), normal_weight=1.0), poses, [uv_a]
 
 
+def surface_contact_face(rng, m=3):
+    """Flat faces of ``b`` (samples and normal in its frame) seated on planes of ``a``."""
+    plane = Plane(rng.normal(size=3), rng.normal(size=3))
+    ra, ta = random_poses(rng, m)
+    rb, _ = random_poses(rng, m)
+    normal_b = random_units(rng, m)
+    tangent = np.cross(normal_b, random_units(rng, m))
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    frames = np.stack([tangent, np.cross(normal_b, tangent), normal_b], axis=2)
+    points = np.einsum(
+        "mij,mkj->mki",
+        frames,
+        np.concatenate(
+            [rng.uniform(-1, 1, size=(m, 5, 2)), np.full((m, 5, 1), rng.uniform(-1, 1))], axis=2
+        ),
+    )
+    # turn b so that its normal opposes a's, then shift it so that its face lies on the plane
+    normal_a = rotate((ra, ta), np.broadcast_to(plane.axis, (m, 3)))
+    turn = np.stack(
+        [_turn(n, -na) for n, na in zip(rotate((rb, None), normal_b), normal_a, strict=True)]
+    )
+    rb = turn @ rb
+    on_plane = to_world((ra, ta), np.broadcast_to(plane.origin, (m, 3)))
+    first = np.einsum("mij,mj->mi", rb, points[:, 0])
+    tb = on_plane - first + rng.normal(size=(m, 1)) * np.cross(normal_a, random_units(rng, m))
+    term = FaceOnPlane(plane, points, normal_b, normal_weight=rng.uniform(0.5, 2.0))
+    return term, [(ra, ta), (rb, tb)], []
+
+
+def _turn(a, b):
+    """The rotation ``(3, 3)`` of least angle taking unit ``a`` to unit ``b`` (not ``-a``)."""
+    axis = np.cross(a, b)
+    sine = np.linalg.norm(axis)
+    return exp(axis / sine * np.arctan2(sine, float(a @ b)))
+
+
 CASES = {
     "point_to_fixed": [point_to_fixed],
     "point_to_point": [point_to_point],
     "mate": [mate, mate_twist],
     "point_on_surface": [point_on_surface],
-    "surface_contact": [surface_contact, surface_contact_mesh],
+    "surface_contact": [surface_contact, surface_contact_mesh, surface_contact_face],
     "fit": [fit],
     "no_penetration": [no_penetration],
     "axis_parallel": [axis_parallel],

@@ -170,4 +170,5 @@ def test_every_registry_key_has_a_known_kind():
         for key in entry.keys:
             assert key.kind in FEATURE_KINDS + VALUE_KINDS
             assert (key.side is not None) == (key.kind in FEATURE_KINDS), (entry.name, key)
-            assert key.side is None or key.side in entry.term.sides
+            terms = entry.term if isinstance(entry.term, tuple) else (entry.term,)
+            assert key.side is None or all(key.side in term.sides for term in terms)
