@@ -53,17 +53,7 @@ class LevenbergMarquardt:
         jac = iterate.jacobian
         normal = (jac.T @ jac).tocsr()
         rhs = -(jac.T @ iterate.residual)
-        diagonal = normal.diagonal()
-        scale = problem.variable_scale()
-        scaled = diagonal * scale**2
-        sizes = problem.block_sizes()
-        block = np.repeat(np.arange(sizes.size), sizes)
-        block_max = np.zeros(sizes.size)
-        np.maximum.at(block_max, block, scaled)
-        floor = np.maximum(
-            BLOCK_FLOOR * block_max[block], 1e-10 * max(float(scaled.max(initial=0.0)), 1e-300)
-        )
-        scaling = np.maximum(scaled, floor) / scale**2
+        scaling = marquardt_scaling(problem, normal)
         mu = iterate.memory["damping"]
         relative = np.sqrt(iterate.energy) / max(iterate.memory["start_norm"], 1e-300)
         for _ in range(options["max_rejections"]):
@@ -82,12 +72,26 @@ class LevenbergMarquardt:
                     mu *= 4.0
                 candidate = problem.iterate(state, counted=True)
                 candidate.memory.update(damping=mu, start_norm=iterate.memory["start_norm"])
-                candidate.step = float(np.linalg.norm(delta / scale))
+                candidate.step = float(np.linalg.norm(delta / problem.variable_scale()))
                 return candidate
             if predicted <= 1e-30 * max(iterate.energy, 1e-300):
                 break
             mu *= 4.0
         raise Stop(Termination.SMALL_STEP, "no damped Gauss-Newton step lowers the energy")
+
+
+def marquardt_scaling(problem, normal):
+    """``(n,)`` diagonal ``D`` of the damping: ``diag(J^T J)``, floored per block (see above)."""
+    scale = problem.variable_scale()
+    scaled = normal.diagonal() * scale**2
+    sizes = problem.block_sizes()
+    block = np.repeat(np.arange(sizes.size), sizes)
+    block_max = np.zeros(sizes.size)
+    np.maximum.at(block_max, block, scaled)
+    floor = np.maximum(
+        BLOCK_FLOOR * block_max[block], 1e-10 * max(float(scaled.max(initial=0.0)), 1e-300)
+    )
+    return np.maximum(scaled, floor) / scale**2
 
 
 def solve_spd(matrix, rhs, options):

@@ -11,9 +11,12 @@ step is taken by backtracking on the exact L1 merit function
 ``E + rho (|c_eq|_1 + |min(0, c_in)|_1)``.
 
 ``solve_kkt`` regularizes the KKT matrix to the quasi-definite
-``[[H + e1 I, A^T], [A, -e2 I]]`` and refines the solution against the unregularized
-system, so that redundant constraints (rank-deficient ``A``) and freedoms that no term
-touches (singular ``H``) give the minimum-norm step instead of a singular matrix.
+``[[H + E1, A^T], [A, -e2 I]]`` (``E1`` diagonal: each entry a small fraction of its
+own curvature ``H_jj``, or where it has none of the largest, in the metric that the
+caller gives: the SQP's is that of part sizes and radians) and refines the solution
+against the unregularized system, so that redundant constraints (rank-deficient
+``A``) and freedoms that no term touches (singular ``H``) give the minimum-norm step
+instead of a singular matrix.
 """
 
 from dataclasses import dataclass
@@ -25,6 +28,7 @@ import scipy.sparse.linalg as spla
 from assembly.problem import Constraints
 from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
 from assembly.solvers.base import Stop
+from assembly.solvers.newton import marquardt_scaling
 from assembly.solvers.result import Termination
 
 
@@ -35,7 +39,14 @@ class KKTSolution:
 
 
 def solve_kkt(
-    hessian, gradient, jacobian, values, regularization=1e-10, refinements=3, banded=False
+    hessian,
+    gradient,
+    jacobian,
+    values,
+    regularization=1e-10,
+    refinements=3,
+    banded=False,
+    metric=1.0,
 ):
     """The step and multipliers of ``min g^T d + d^T H d / 2`` s.t. ``values + jacobian d = 0``.
 
@@ -50,6 +61,8 @@ def solve_kkt(
         condensed, see ``_solve_condensed``) is factored with partial pivoting first,
         accurate however ill-conditioned, as for long spacetime problems; it is
         regularized only where it is singular.
+    metric : (n,) or a number: the weights of the unknowns where ``H`` has no curvature,
+        so that the step in the freedoms no term sees is the least in this metric.
     banded : the unknowns are in an order in which ``H`` is banded and each row of
         ``A`` touches a short run of them (a time order, say). Each multiplier is then
         placed among its row's columns and the KKT matrix is factored as a band
@@ -74,9 +87,11 @@ def solve_kkt(
     h_scale = max(1.0, float(np.abs(hessian.diagonal()).max(initial=0.0)))
     row_norms = np.asarray(jacobian.multiply(jacobian).sum(axis=1)).ravel()
     a_scale = max(1.0, float(row_norms.max(initial=0.0)))
-    e1, e2 = regularization * h_scale, regularization * a_scale
+    diagonal = np.abs(hessian.diagonal())
+    e1 = regularization * np.where(diagonal > 1e-12 * h_scale, diagonal, h_scale * metric)
+    e2 = regularization * a_scale
     regularized = sp.bmat(
-        [[hessian + e1 * sp.identity(n), jacobian.T], [jacobian, -e2 * sp.identity(m)]],
+        [[hessian + sp.diags(e1), jacobian.T], [jacobian, -e2 * sp.identity(m)]],
         format="csc",
     )
     factor = _factor(regularized, _band_order(jacobian) if banded else None, symmetric=True)
@@ -155,16 +170,25 @@ def _factor(matrix, order, symmetric):
 
 
 def solve_qp(
-    hessian, gradient, constraints, regularization=1e-10, max_iterations=100, tolerance=1e-12
+    hessian,
+    gradient,
+    constraints,
+    regularization=1e-10,
+    max_iterations=100,
+    tolerance=1e-12,
+    metric=1.0,
 ):
-    """Active-set solution of the SQP subproblem; returns ``(step, mu_eq, mu_in)``."""
+    """Active-set solution of the SQP subproblem; returns ``(step, mu_eq, mu_in)``.
+
+    ``metric`` as for ``solve_kkt``.
+    """
     a_eq, a_in = constraints.equality_jacobian, constraints.inequality_jacobian
     c_eq, c_in = constraints.equality, constraints.inequality
     active = np.flatnonzero(c_in <= tolerance)
     for _ in range(max_iterations):
         jacobian = sp.vstack([a_eq, a_in[active]], format="csr")
         values = np.concatenate([c_eq, c_in[active]])
-        kkt = solve_kkt(hessian, gradient, jacobian, values, regularization)
+        kkt = solve_kkt(hessian, gradient, jacobian, values, regularization, metric=metric)
         mu_active = kkt.multipliers[c_eq.size :]
         predicted = c_in + a_in @ kkt.step
         inactive = np.setdiff1d(np.arange(c_in.size), active)
@@ -192,37 +216,84 @@ def l1_violation(constraints):
 
 
 class SQP:
+    """The SQP method of the module, damped as ``newton`` is and with a second-order correction.
+
+    The model Hessian is ``2 (J^T J + lambda D)``, with ``newton``'s Marquardt scaling
+    ``D`` and damping ``lambda = mu |r| / |r_0|``; ``mu`` falls by 4 after a full step
+    (never below ``min_damping``) and grows by 4 after a shortened one, so that long
+    chains of soft terms take damped Gauss-Newton steps instead of overshooting. Where
+    the full step raises the merit function (the Maratos effect: curved constraints
+    whose linearization the step leaves behind), the step is first corrected by the
+    minimum-norm step ``d_c`` back onto the constraints' linearization at the trial
+    point, ``A d_c = -c(x + d)`` over the equalities and the active inequalities, and
+    ``x + d + d_c`` is tried before any backtracking.
+    """
+
     name = "sqp"
     takes_hard = True
-    options = {"regularization": 1e-10, "max_backtracks": 40}
+    options = {
+        "regularization": 1e-10,
+        "max_backtracks": 40,
+        "damping": 1e-4,
+        "min_damping": 1e-8,
+    }
 
     def init_state(self, problem, state, options):
         iterate = problem.iterate(state)
-        iterate.memory.update(penalty=0.0)
+        iterate.memory.update(
+            penalty=0.0,
+            damping=options["damping"],
+            start_norm=max(np.sqrt(iterate.energy), 1e-300),
+        )
         return iterate
 
     def update(self, problem, iterate, options):
         constraints = _constraints_of(problem, iterate)
         soft_gradient = 2.0 * (iterate.jacobian.T @ iterate.residual)
-        hessian = 2.0 * (iterate.jacobian.T @ iterate.jacobian)
+        normal = (iterate.jacobian.T @ iterate.jacobian).tocsr()
+        mu = iterate.memory["damping"]
+        lam = mu * np.sqrt(iterate.energy) / iterate.memory["start_norm"]
+        hessian = 2.0 * (normal + sp.diags(lam * marquardt_scaling(problem, normal)))
+        metric = problem.variable_scale() ** -2.0
         step, mu_eq, mu_in = solve_qp(
-            hessian, soft_gradient, constraints, options["regularization"]
+            hessian, soft_gradient, constraints, options["regularization"], metric=metric
         )
         largest = max(np.abs(mu_eq).max(initial=0.0), np.abs(mu_in).max(initial=0.0))
         penalty = max(iterate.memory["penalty"], 2.0 * largest + 1e-12)
         violation = l1_violation(constraints)
         merit = iterate.energy + penalty * violation
-        slope = float(soft_gradient @ step) - penalty * violation
-        alpha = 1.0
-        for _ in range(options["max_backtracks"]):
-            state = problem.retract(iterate.state, alpha * step)
+        slope = min(float(soft_gradient @ step) - penalty * violation, 0.0)
+
+        def merit_at(delta):
+            state = problem.retract(iterate.state, delta)
             trial = problem.constraints(state, jacobian=False) if problem.has_hard else None
-            new_merit = problem.energy(state) + (penalty * l1_violation(trial) if trial else 0.0)
-            if new_merit <= merit + 1e-4 * alpha * min(slope, 0.0) and np.isfinite(new_merit):
+            value = problem.energy(state) + (penalty * l1_violation(trial) if trial else 0.0)
+            return state, trial, value
+
+        state, trial, new_merit = merit_at(step)
+        alpha, accepted = 1.0, new_merit <= merit + 1e-4 * slope and np.isfinite(new_merit)
+        if not accepted and trial is not None:
+            corrected = step + _correction(hessian, constraints, trial, mu_in, options, metric)
+            state, _, new_merit = merit_at(corrected)
+            accepted = new_merit <= merit + 1e-4 * slope and np.isfinite(new_merit)
+            if accepted:
+                step = corrected
+        for _ in range(options["max_backtracks"]):
+            if accepted:
                 break
             alpha *= 0.5
+            state, _, new_merit = merit_at(alpha * step)
+            accepted = new_merit <= merit + 1e-4 * alpha * slope and np.isfinite(new_merit)
         else:
             raise Stop(Termination.SMALL_STEP, "the merit function found no decrease")
+        predicted = -float(soft_gradient @ step + 0.5 * step @ (hessian @ step)) + penalty * (
+            violation - l1_violation(_linearized(constraints, step))
+        )
+        gain = (merit - new_merit) / predicted if predicted > 0 else 0.0
+        if alpha < 1.0 or gain < 0.25:
+            mu *= 4.0
+        elif gain > 0.75:
+            mu = max(mu / 4.0, options["min_damping"])
         candidate = problem.iterate(state, counted=True)
         new_constraints = _constraints_of(problem, candidate)
         new_soft_gradient = 2.0 * (candidate.jacobian.T @ candidate.residual)
@@ -231,5 +302,37 @@ class SQP:
             + new_constraints.inequality_jacobian.T @ mu_in
         )
         candidate.step = float(np.linalg.norm(alpha * step / problem.variable_scale()))
-        candidate.memory.update(penalty=penalty, multipliers=(mu_eq, mu_in))
+        candidate.memory.update(
+            penalty=penalty,
+            multipliers=(mu_eq, mu_in),
+            damping=mu,
+            start_norm=iterate.memory["start_norm"],
+        )
         return candidate
+
+
+def _linearized(constraints, step):
+    """The constraints' linearization ``c + A d`` at a step, as ``Constraints``."""
+    return Constraints(
+        constraints.equality + constraints.equality_jacobian @ step,
+        None,
+        constraints.inequality + constraints.inequality_jacobian @ step,
+        None,
+    )
+
+
+def _correction(hessian, constraints, trial, mu_in, options, metric):
+    """The second-order correction ``d_c``: least ``d_c^T H d_c`` with ``A d_c = -c(x + d)``.
+
+    ``A`` holds the equality rows and the inequality rows active in the step (a
+    positive multiplier) or violated at the trial point.
+    """
+    active = (mu_in > 0) | (trial.inequality < 0)
+    jacobian = sp.vstack(
+        [constraints.equality_jacobian, constraints.inequality_jacobian[active]], format="csr"
+    )
+    values = np.concatenate([trial.equality, trial.inequality[active]])
+    gradient = np.zeros(hessian.shape[0])
+    return solve_kkt(
+        hessian, gradient, jacobian, values, options["regularization"], metric=metric
+    ).step

@@ -1,14 +1,20 @@
+import tomllib
+
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from assembly import examples
 from assembly.part import Part, Port
 from assembly.problem import Problem
 from assembly.solvers import SOLVERS, Termination, solve
 from assembly.solvers.problems import rosenbrock
+from assembly.spec import load_spec
+from assembly.spec.building import build_problem
 from energies.rotations import exp, matrix_from_pose
-from energies.terms import AxisParallel, Mate, PointToFixed
+from energies.terms import AxisParallel, Mate, NoPenetration, PointToFixed
+from tests.assembly.cli_helpers import MESHES
 
 METHODS = [*SOLVERS, "nlopt:LD_LBFGS", "nlopt:LD_SLSQP"]
 
@@ -87,7 +93,7 @@ PINNED = {
     "sd": (109, 120),
     "cg": (31, 48),
     "newton": (18, 28),
-    "sqp": (10, 33),
+    "sqp": (15, 30),
     "nlopt:LD_LBFGS": (38, 54),
     "nlopt:LD_SLSQP": (34, 48),
 }
@@ -175,3 +181,85 @@ def test_newton_by_conjugate_gradients_reaches_the_direct_solution():
     assert iterative.termination is Termination.CONVERGED
     for name, pose in direct.poses.items():
         np.testing.assert_allclose(iterative.poses[name][:3, 3], pose[:3, 3], atol=1e-6)
+
+
+def pipe_loop_spec(folder, seed, degrees=15.0, millimetres=50.0):
+    """A square loop of four straights and four elbows (shipped meshes), every mate hard."""
+    ports = {
+        stem: {
+            name: Port.make(p["origin"], p["axis"], p["up"])
+            for name, p in tomllib.loads((MESHES / f"{stem}.features.toml").read_text())[
+                "ports"
+            ].items()
+        }
+        for stem in ("pipe_straight_250", "elbow_90")
+    }
+    stems = ["pipe_straight_250", "elbow_90"] * 4
+    poses = [np.eye(4)]
+    for previous, stem in zip(stems, stems[1:], strict=False):
+        poses.append(
+            examples.mated_pose(poses[-1], ports[previous]["outlet"], ports[stem]["inlet"])
+        )
+    rng = np.random.default_rng(seed)
+    lines = ['name = "hard loop"', "[solver]", "tolerance = 1e-10"]
+    for k, (stem, pose) in enumerate(zip(stems, poses, strict=True)):
+        lines += [f"[parts.p{k}]", f'mesh = "{MESHES / stem}.stl"']
+        if k == 0:
+            lines.append("fixed = true")
+            continue
+        turned = pose[:3, :3] @ exp(rng.normal(size=3) * np.radians(degrees))
+        rotation = np.degrees(Rotation.from_matrix(turned).as_rotvec())
+        lines.append(f"position = {(pose[:3, 3] + rng.normal(size=3) * millimetres).tolist()}")
+        lines.append(f"rotation = {rotation.tolist()}")
+    for k in range(8):
+        lines += [
+            "[[constraints]]",
+            'type = "mate"',
+            f'a = "p{k}.outlet"',
+            f'b = "p{(k + 1) % 8}.inlet"',
+            "twist = 0.0",
+            "hard = true",
+        ]
+    path = folder / "loop.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_sqp_closes_a_loop_of_hard_mates_to_1e_10(tmp_path, seed):
+    problem, _ = build_problem(load_spec(pipe_loop_spec(tmp_path, seed)))
+    result = solve(problem, "sqp")
+    assert result.termination is Termination.CONVERGED, result.brief_report()
+    assert result.violation < 1e-10
+    assert result.iterations <= 10
+
+
+@pytest.mark.parametrize("count", [1000, 2000])
+def test_sqp_closes_the_long_benchmark_chains_in_few_iterations(count):
+    problem, _ = examples.chain(count, twist=True, seed=1)
+    result = solve(problem, "sqp", tolerance=1e-10)
+    assert result.termination is Termination.CONVERGED, result.brief_report()
+    assert result.iterations <= 20
+
+
+@pytest.mark.parametrize("method", ["sqp", "nlopt:LD_SLSQP"])
+@pytest.mark.parametrize("margin", [0.0, 0.05])
+def test_hard_no_penetration_holds_a_body_on_the_plate_it_is_pulled_into(method, margin):
+    """Three points of a body pulled 0.3 below the shipped plate's top stay ``margin`` above
+    it: the least squared pull, by symmetry, lifts the body straight up."""
+    plate = Part("plate", trimesh.load(MESHES / "plate.stl"), fixed=True)
+    body = Part("body", trimesh.creation.box(extents=(1.0, 1.0, 1.0)))
+    corners = np.array([[0.0, 0.0, 0.0], [40.0, 0.0, 0.0], [0.0, 30.0, 0.0]])
+    shift = np.array([5.0, -3.0, -0.3])
+    body.world_from_part = matrix_from_pose(exp([0.05, -0.04, 0.1]), [5.0, -3.0, 2.0])
+    problem = Problem([plate, body])
+    problem.add(PointToFixed(corners, corners + shift), ("body",))
+    problem.add(
+        NoPenetration(corners, plate.implicit.implicit, margin), ("body", "plate"), hard=True
+    )
+    result = solve(problem, method, tolerance=1e-14, constraint_tolerance=1e-10)
+    assert result.violation < 1e-9, result.brief_report()
+    pose = result.poses["body"]
+    np.testing.assert_allclose(pose[:3, :3], np.eye(3), atol=1e-6)
+    np.testing.assert_allclose(pose[:3, 3], [5.0, -3.0, margin], atol=1e-6)
+    assert result.energy == pytest.approx(3 * (0.3 + margin) ** 2, rel=1e-6)
