@@ -26,7 +26,7 @@ wrench can take the particle's place later.
 """
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -235,15 +235,40 @@ def detour_starts(problem):
     return [line, *detours] if clear or amplitude == 0 else detours
 
 
+COARSEST = 51  # samples of the coarsest level of an obstacle problem
+REFINE = 4  # the factor between the sample intervals of successive levels
+
+
 def solve_best(problem, max_iterations=50):
-    """The best feasible trajectory from ``detour_starts``; ``solve`` from each."""
-    best = None
-    for start in detour_starts(problem):
-        trajectory = solve(problem, start=start, max_iterations=max_iterations)
-        feasible = trajectory.constraint_violation <= 1e-8
-        if feasible and (best is None or trajectory.objective < best.objective):
-            best = trajectory
-    return best if best is not None else trajectory
+    """The best feasible trajectory from ``detour_starts``, found coarse and refined.
+
+    An obstacle problem of more than ``COARSEST`` samples is first solved with about a
+    ``REFINE``-th of its sample intervals (recursively, down to ``COARSEST``, where
+    every start of ``detour_starts`` is solved and the best feasible path kept); the
+    path found is interpolated in time to the full resolution and solved again from
+    there, its touching samples active from the start. The active set then changes
+    only where contacts begin and end, so that each level costs a few sparse solves,
+    and the fine solve stays in the coarse path's basin. ``iterations`` and
+    ``seconds`` count every level and start.
+    """
+    began = time.perf_counter()
+    if _linear(problem) and not problem.planes or problem.samples <= COARSEST:
+        best, iterations = None, 0
+        for start in detour_starts(problem):
+            trajectory = solve(problem, start=start, max_iterations=max_iterations)
+            iterations += trajectory.iterations
+            feasible = trajectory.constraint_violation <= 1e-8
+            if feasible and (best is None or trajectory.objective < best.objective):
+                best = trajectory
+        best = best if best is not None else trajectory
+    else:
+        intervals = max(COARSEST - 1, (problem.samples - 1) // REFINE)
+        coarse = solve_best(replace(problem, samples=intervals + 1), max_iterations)
+        times = np.linspace(problem.start, problem.end, problem.samples)
+        start = np.stack([np.interp(times, coarse.t, coarse.x[:, d]) for d in range(DIM)], 1)
+        best = solve(problem, start=start, max_iterations=max_iterations, touching=True)
+        iterations = coarse.iterations + best.iterations
+    return replace(best, iterations=iterations, seconds=time.perf_counter() - began)
 
 
 def _solve_by_axis(problem):
@@ -374,12 +399,14 @@ def _solve_by_axis_sparse(problem, setup):
     return x, phi, float(violation), setup
 
 
-def solve(problem, start=None, max_iterations=50, tolerance=1e-10):
+def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=False):
     """Minimize the force used; returns a ``Trajectory``.
 
     ``start`` is the starting path ``x (n, 3)`` (default: the straight line through the
     position constraints). The obstacle problems are not convex: the path found
-    depends on the start.
+    depends on the start. ``touching``: the inequalities that the start meets within
+    ``1e-6`` of its obstacles' sizes are active from the first iteration (a start
+    interpolated from a solved path touches where the solution does).
     """
     began = time.perf_counter()
     n = problem.samples
@@ -397,6 +424,9 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10):
     history = [x.copy()]
     iterations = 0
     active = np.zeros(0, dtype=np.int64)
+    if touching:
+        c_in, _ = inequalities(problem, layout, x)
+        active = np.flatnonzero(c_in <= 1e-6 * _size(problem))
     while iterations < max_iterations:
         iterations += 1
         c_in, a_in = inequalities(problem, layout, x)
@@ -437,6 +467,12 @@ def _trajectory(problem, x, phi, violation, iterations, began, setup, history):
         setup_seconds=setup,
         history=history,
     )
+
+
+def _size(problem):
+    """A length of the problem: the largest obstacle, or 1."""
+    sizes = [r for _, r in problem.spheres] + [m.scale for m, _ in problem.meshes]
+    return max(sizes, default=1.0)
 
 
 def _linear(problem):

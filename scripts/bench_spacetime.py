@@ -1,6 +1,12 @@
 """Spacetime rest-to-rest flights: this module against dense SQP and IPOPT.
 
     python scripts/bench_spacetime.py [--sizes 50 200 1000 5000 20000 100000] [--budget 60]
+    python scripts/bench_spacetime.py --obstacles [--sizes 101 401 1601 10001] [--runs 3]
+
+With ``--obstacles``: the floor-and-sphere flight of ``meshes/flight_obstacles.toml``
+at each size, through ``solve_best`` (the path the ``spacetime`` command takes), wall
+seconds as the median of ``--runs``, the objective, and the iterations of every level
+and start.
 
 m = 1, g = (0, 0, -9.81), from (0, 0, 0) to (1, 0, 0) in one second, at rest at both
 ends. The exact discrete optimum is known in closed form: the x samples are a cubic in
@@ -13,10 +19,13 @@ where it is installed (``pip install casadi``, optional).
 
 import argparse
 import time
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
-from assembly.spacetime import Particle, solve
+from assembly.spacetime import Particle, solve, solve_best
+from assembly.spacetime_spec import load_spacetime
 
 G = np.array([0.0, 0.0, -9.81])
 
@@ -158,13 +167,34 @@ def run_project(n, budget):
     return trajectory.setup_seconds, time.perf_counter() - began, trajectory.objective
 
 
+def obstacle_flights(sizes, runs):
+    spec = Path(__file__).resolve().parents[1] / "meshes" / "flight_obstacles.toml"
+    flight = load_spacetime(spec)
+    print(f"{'n':>7s} {'wall s':>8s} {'objective':>12s} {'iterations':>10s}")
+    for n in sizes:
+        walls = []
+        for _ in range(runs):
+            began = time.perf_counter()
+            trajectory = solve_best(replace(flight, samples=n))
+            walls.append(time.perf_counter() - began)
+        print(
+            f"{n:7d} {np.median(walls):8.2f} {trajectory.objective:12.6f} "
+            f"{trajectory.iterations:10d}",
+            flush=True,
+        )
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--sizes", type=int, nargs="+", default=[50, 200, 1000, 5000, 20000, 100000]
-    )
+    parser.add_argument("--sizes", type=int, nargs="+")
     parser.add_argument("--budget", type=float, default=60.0)
+    parser.add_argument("--obstacles", action="store_true")
+    parser.add_argument("--runs", type=int, default=3)
     args = parser.parse_args()
+    if args.obstacles:
+        obstacle_flights(args.sizes or [101, 401, 1601, 10001], args.runs)
+        return
+    args.sizes = args.sizes or [50, 200, 1000, 5000, 20000, 100000]
     methods = [
         ("project sqp", run_project),
         ("scipy SLSQP", run_scipy),

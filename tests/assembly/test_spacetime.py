@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from assembly.spacetime import AxisSystem, Particle, solve, solve_best
+from assembly.spacetime import AxisSystem, Particle, detour_starts, solve, solve_best
 
 from .cli_helpers import assemble
 
@@ -125,6 +125,23 @@ def test_the_better_way_around_the_sphere_is_found(obstacle_course):
     assert result.objective < over.objective
     assert result.objective == pytest.approx(123.47, abs=0.05)
     assert np.abs(result.x[:, 1]).max() > 0.2  # it goes round, not over
+
+
+@pytest.mark.parametrize("samples", [101, 301])
+def test_coarse_to_fine_finds_the_optimum_of_every_start_at_full_resolution(samples):
+    problem = rest_to_rest(
+        samples,
+        planes=[(np.zeros(3), np.array([0.0, 0.0, 1.0]))],
+        spheres=[(np.array([0.5, 0.0, 0.1]), 0.3)],
+    )
+    refined = solve_best(problem)
+    direct = min(
+        (solve(problem, start=start) for start in detour_starts(problem)),
+        key=lambda trajectory: trajectory.objective,
+    )
+    assert refined.constraint_violation < 1e-8
+    assert refined.objective == pytest.approx(direct.objective, rel=1e-9)
+    assert refined.iterations >= direct.iterations
 
 
 def problem_over_start(problem):
