@@ -34,6 +34,7 @@ from assembly.overlap import OverlapGrid
 from assembly.part import Part
 from assembly.problem import Problem
 from assembly.solvers import solve
+from assembly.solvers.batched import solve_poses
 from energies.implicit import MeshImplicit
 from energies.losses import LOSSES, robust_scale
 from energies.rotations import exp, log
@@ -147,80 +148,33 @@ def robust_weights(distances, loss, trim, floor):
 
 
 def polish_many(implicit, points, poses, iterations, loss=None, trim=0.0, floor=0.0):
-    """Levenberg-Marquardt on the fit energy of ``K`` poses at once.
+    """Levenberg-Marquardt on the fit energy of ``K`` poses at once (``solve_poses``).
 
-    Each pose keeps its own damping and accepts only steps that lower its own
-    (reweighted) energy; every iteration is one batched query of the points of the
-    poses still moving and a 6x6 solve for each. A pose stops once its step is below
-    ``STEP_TOLERANCE`` (radians, and the target's diagonal for the translation). The
-    residual of a sample is the target's signed distance at ``x = R p + t``, its
-    Jacobian ``[g, (R p) x g]`` by the increment convention of ``energies.rotations``.
+    The residual of a sample is the target's signed distance at ``x = R p + t``, its
+    Jacobian ``[g, (R p) x g]`` by the increment convention of ``energies.rotations``;
+    the weights are those of the robust loss or trimming. A pose stops once its step is
+    below ``STEP_TOLERANCE`` (radians, and the target's diagonal for the translation).
 
     Returns ``(poses (K, 4, 4), distances (K, m), path (iterations + 1, K, 4, 4))``.
     """
-    count = len(poses)
-    rotations, translations = poses[:, :3, :3].copy(), poses[:, :3, 3].copy()
 
     def evaluate(rotations, translations):
-        """Distances ``(k, m)``, gradients and rotated points ``(k, m, 3)``."""
         offsets = points @ rotations.transpose(0, 2, 1)
         value, gradient = implicit.side_implicit((offsets + translations[:, None]).reshape(-1, 3))
-        return value.reshape(offsets.shape[:2]), gradient.reshape(offsets.shape), offsets
+        gradient = gradient.reshape(offsets.shape)
+        jacobian = np.concatenate([gradient, np.cross(offsets, gradient)], axis=2)
+        return value.reshape(offsets.shape[:2]), jacobian
 
-    distances, gradients, offsets = evaluate(rotations, translations)
-    weights = robust_weights(distances, loss, trim, floor)
-    damping = np.full(count, 1e-4)
-    moving = np.ones(count, dtype=bool)
-    path = [_matrices(rotations, translations)]
-    for _ in range(iterations):
-        index = np.flatnonzero(moving)
-        if index.size == 0:
-            path.append(path[-1])
-            continue
-        g = gradients[index]
-        j = np.concatenate([g, np.cross(offsets[index], g)], axis=2)
-        w, r = weights[index], distances[index]
-        energy = np.sum(w * r**2, axis=1)
-        normal = np.einsum("kmi,km,kmj->kij", j, w, j)
-        gradient = np.einsum("kmi,km,km->ki", j, w, r)
-        diagonal = np.maximum(
-            np.einsum("kii->ki", normal), 1e-12 * normal.max(axis=(1, 2))[:, None]
-        )
-        step = -np.linalg.solve(
-            normal + damping[index, None, None] * _diag(diagonal), gradient[..., None]
-        )[..., 0]
-        new_rotations = exp(step[:, 3:]) @ rotations[index]
-        new_translations = translations[index] + step[:, :3]
-        new_distances, new_gradients, new_offsets = evaluate(new_rotations, new_translations)
-        better = np.sum(w * new_distances**2, axis=1) < energy
-        kept = index[better]
-        rotations[kept], translations[kept] = new_rotations[better], new_translations[better]
-        distances[kept], gradients[kept] = new_distances[better], new_gradients[better]
-        offsets[kept] = new_offsets[better]
-        damping[index] = np.where(
-            better, np.maximum(damping[index] / 3.0, 1e-12), damping[index] * 4.0
-        )
-        size = (
-            np.linalg.norm(step[:, 3:], axis=1)
-            + np.linalg.norm(step[:, :3], axis=1) / implicit.scale
-        )
-        moving[index] = size > STEP_TOLERANCE
-        weights[kept] = robust_weights(distances[kept], loss, trim, floor)
-        path.append(_matrices(rotations, translations))
-    return path[-1], distances, np.array(path)
-
-
-def _diag(rows):
-    out = np.zeros(rows.shape + (rows.shape[-1],))
-    index = np.arange(rows.shape[-1])
-    out[..., index, index] = rows
-    return out
-
-
-def _matrices(rotations, translations):
-    out = np.tile(np.eye(4), (len(rotations), 1, 1))
-    out[:, :3, :3], out[:, :3, 3] = rotations, translations
-    return out
+    result = solve_poses(
+        evaluate,
+        lambda distances: robust_weights(distances, loss, trim, floor),
+        poses[:, :3, :3],
+        poses[:, :3, 3],
+        iterations,
+        implicit.scale,
+        STEP_TOLERANCE,
+    )
+    return result.path[-1], result.values, result.path
 
 
 def coherent(points, cells=50):
