@@ -31,8 +31,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.sparse as sp
 
+from assembly.problem import Constraints
 from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
-from assembly.solvers.sqp import solve_kkt
+from assembly.solvers.sqp import solve_kkt, solve_qp
 
 DIM = 3
 
@@ -432,7 +433,10 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=Fals
         c_in, a_in = inequalities(problem, layout, x)
         gradient = hessian @ vector
         c_eq = a_eq @ vector - b_eq
-        step, active = _active_set_qp(hessian, gradient, a_eq, c_eq, a_in, c_in, active)
+        constraints = Constraints(c_eq, a_eq, c_in, a_in)
+        step, _, _, active = solve_qp(
+            hessian, gradient, constraints, regularization=0, banded=True, active=active
+        )
         vector = vector + step
         x = layout.split(vector)[0]
         history.append(x.copy())
@@ -483,32 +487,3 @@ def _is_force(layout):
     mask = np.zeros(layout.size, dtype=bool)
     mask[layout.f_columns(np.arange(1, layout.n - 1)).ravel()] = True
     return mask
-
-
-def _active_set_qp(hessian, gradient, a_eq, c_eq, a_in, c_in, active, max_changes=100):
-    """Step of ``min g^T d + d^T H d / 2`` s.t. ``c_eq + A_eq d = 0``, ``c_in + A_in d >= 0``.
-
-    A primal-dual active set: solve with the active inequalities as equalities, then
-    drop every active one whose multiplier is negative and add every inactive one the
-    step would violate, until the set stays the same (or repeats); each change costs
-    one banded KKT solve.
-    """
-    active = np.union1d(active[active < c_in.size], np.flatnonzero(c_in < 0))
-    seen = set()
-    scale = max(1.0, np.abs(c_in).max(initial=0.0))
-    for _ in range(max_changes):
-        jacobian = sp.vstack([a_eq, a_in[active]], format="csr")
-        values = np.concatenate([c_eq, c_in[active]])
-        kkt = solve_kkt(hessian, gradient, jacobian, values, regularization=0, banded=True)
-        multipliers = kkt.multipliers[c_eq.size :]
-        predicted = c_in + a_in @ kkt.step
-        violated = np.setdiff1d(np.flatnonzero(predicted < -1e-9 * scale), active)
-        limit = 1e-9 * max(1.0, np.abs(multipliers).max(initial=0.0))
-        kept = active[multipliers >= -limit]
-        changed = np.union1d(kept, violated)
-        key = changed.tobytes()
-        if np.array_equal(changed, active) or key in seen:
-            return kkt.step, changed
-        seen.add(key)
-        active = changed
-    return kkt.step, active

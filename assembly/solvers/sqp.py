@@ -5,9 +5,9 @@ iteration solves the quadratic program of the Gauss-Newton model,
 
     min_d  g^T d + 1/2 d^T H d   subject to   c_eq + A_eq d = 0,  c_in + A_in d >= 0,
 
-with ``H = 2 J^T J``, by a primal active set over the inequalities, each step one sparse
-KKT solve (``solve_kkt``, which the spacetime module calls with its own Hessian). The
-step is taken by backtracking on the exact L1 merit function
+with ``H = 2 J^T J``, by a primal-dual active set over the inequalities (``solve_qp``,
+which the spacetime module shares with its own Hessian), each change one sparse KKT
+solve (``solve_kkt``). The step is taken by backtracking on the exact L1 merit function
 ``E + rho (|c_eq|_1 + |min(0, c_in)|_1)``.
 
 ``solve_kkt`` regularizes the KKT matrix to the quasi-definite
@@ -174,35 +174,54 @@ def solve_qp(
     gradient,
     constraints,
     regularization=1e-10,
-    max_iterations=100,
-    tolerance=1e-12,
+    max_changes=100,
+    tolerance=1e-9,
     metric=1.0,
+    banded=False,
+    active=None,
 ):
-    """Active-set solution of the SQP subproblem; returns ``(step, mu_eq, mu_in)``.
+    """Active-set solution of the QP ``min g^T d + d^T H d / 2`` s.t. ``c_eq + A_eq d = 0``,
+    ``c_in + A_in d >= 0``; returns ``(step, mu_eq, mu_in (q,), active rows)``.
 
-    ``metric`` as for ``solve_kkt``.
+    A primal-dual active set: each change solves the KKT system with the active
+    inequalities as equalities (``solve_kkt``, with ``regularization``, ``metric`` and
+    ``banded`` as there), then drops every active row whose multiplier is negative and
+    adds every inactive one that the step would violate, all at once, so that
+    thousands of contacts (a spacetime path along a floor) settle in a few changes.
+    Where a set comes back (the all-at-once rule can cycle), one change at a time
+    follows: the most violated row added, else the most negative multiplier dropped.
+    ``tolerance`` is relative to the largest ``|c_in|`` (and multiplier), or 1.
+    ``active``: rows to start from (a previous QP's), besides those violated now.
     """
     a_eq, a_in = constraints.equality_jacobian, constraints.inequality_jacobian
     c_eq, c_in = constraints.equality, constraints.inequality
-    active = np.flatnonzero(c_in <= tolerance)
-    for _ in range(max_iterations):
+    start = np.zeros(0, dtype=np.int64) if active is None else np.asarray(active)
+    active = np.union1d(start[start < c_in.size], np.flatnonzero(c_in < 0)).astype(np.int64)
+    scale = tolerance * max(1.0, np.abs(c_in).max(initial=0.0))
+    seen = set()
+    for _ in range(max_changes):
         jacobian = sp.vstack([a_eq, a_in[active]], format="csr")
         values = np.concatenate([c_eq, c_in[active]])
-        kkt = solve_kkt(hessian, gradient, jacobian, values, regularization, metric=metric)
-        mu_active = kkt.multipliers[c_eq.size :]
+        kkt = solve_kkt(
+            hessian, gradient, jacobian, values, regularization, banded=banded, metric=metric
+        )
+        used, mu_active = active, kkt.multipliers[c_eq.size :]
         predicted = c_in + a_in @ kkt.step
-        inactive = np.setdiff1d(np.arange(c_in.size), active)
-        violated = inactive[predicted[inactive] < -tolerance]
-        if violated.size:
-            active = np.union1d(active, violated[np.argmin(predicted[violated])])
-            continue
-        if mu_active.size and mu_active.min() < -tolerance:
-            active = np.delete(active, np.argmin(mu_active))
-            continue
-        break
+        predicted[active] = np.inf
+        violated = np.flatnonzero(predicted < -scale)
+        negative = mu_active < -tolerance * max(1.0, np.abs(mu_active).max(initial=0.0))
+        if not violated.size and not negative.any():
+            break
+        active = np.union1d(active[~negative], violated)
+        if active.tobytes() in seen:
+            if violated.size:
+                active = np.union1d(used, violated[np.argmin(predicted[violated])])
+            else:
+                active = np.delete(used, np.argmin(mu_active))
+        seen.add(active.tobytes())
     mu_in = np.zeros(c_in.size)
-    mu_in[active] = kkt.multipliers[c_eq.size :]
-    return kkt.step, kkt.multipliers[: c_eq.size], mu_in
+    mu_in[used] = mu_active
+    return kkt.step, kkt.multipliers[: c_eq.size], mu_in, used
 
 
 def _constraints_of(problem, iterate):
@@ -255,7 +274,7 @@ class SQP:
         lam = mu * np.sqrt(iterate.energy) / iterate.memory["start_norm"]
         hessian = 2.0 * (normal + sp.diags(lam * marquardt_scaling(problem, normal)))
         metric = problem.variable_scale() ** -2.0
-        step, mu_eq, mu_in = solve_qp(
+        step, mu_eq, mu_in, _ = solve_qp(
             hessian, soft_gradient, constraints, options["regularization"], metric=metric
         )
         largest = max(np.abs(mu_eq).max(initial=0.0), np.abs(mu_in).max(initial=0.0))
