@@ -44,6 +44,8 @@ def measure(problem, state, jacobian=True):
 
 def escape(problem, state, rng):
     """``(state, scaled step length)`` of lower ``F`` near a stationary ``state``, or ``None``."""
+    if problem.size == 0:
+        return None
     values, matrix = measure(problem, state)
     target = float(values @ values) * (1.0 - DECREASE)
     scale = problem.variable_scale()

@@ -1,4 +1,5 @@
 import tomllib
+import warnings
 
 import numpy as np
 import pytest
@@ -263,3 +264,18 @@ def test_hard_no_penetration_holds_a_body_on_the_plate_it_is_pulled_into(method,
     np.testing.assert_allclose(pose[:3, :3], np.eye(3), atol=1e-6)
     np.testing.assert_allclose(pose[:3, 3], [5.0, -3.0, margin], atol=1e-6)
     assert result.energy == pytest.approx(3 * (0.3 + margin) ** 2, rel=1e-6)
+
+
+@pytest.mark.parametrize("method", ["newton", "cg", "sqp", "nlopt:LD_LBFGS"])
+def test_a_conflict_between_fixed_parts_has_nothing_to_escape_into(method):
+    a, b = pipe_pair()
+    b.fixed = True
+    b.world_from_part = matrix_from_pose(np.eye(3), [0.0, 0.0, 2.0])
+    problem = Problem([a, b])
+    pa, pb = a.ports["out"], b.ports["in"]
+    problem.add(Mate(pa.origin, pa.axis, pb.origin, pb.axis), ("a", "b"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = solve(problem, method)
+    assert result.status == "conflicting"
+    assert result.iterations == 0
