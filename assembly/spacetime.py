@@ -253,7 +253,8 @@ def solve_best(problem, max_iterations=50):
     ``seconds`` count every level and start.
     """
     began = time.perf_counter()
-    if _linear(problem) and not problem.planes or problem.samples <= COARSEST:
+    obstacles = problem.planes or problem.spheres or problem.meshes
+    if not obstacles or problem.samples <= COARSEST:
         best, iterations = None, 0
         for start in detour_starts(problem):
             trajectory = solve(problem, start=start, max_iterations=max_iterations)

@@ -235,17 +235,14 @@ def l1_violation(constraints):
 
 
 class SQP:
-    """The SQP method of the module, damped as ``newton`` is and with a second-order correction.
+    """The SQP method of the module, damped as ``newton`` is.
 
     The model Hessian is ``2 (J^T J + lambda D)``, with ``newton``'s Marquardt scaling
-    ``D`` and damping ``lambda = mu |r| / |r_0|``; ``mu`` falls by 4 after a full step
-    (never below ``min_damping``) and grows by 4 after a shortened one, so that long
-    chains of soft terms take damped Gauss-Newton steps instead of overshooting. Where
-    the full step raises the merit function (the Maratos effect: curved constraints
-    whose linearization the step leaves behind), the step is first corrected by the
-    minimum-norm step ``d_c`` back onto the constraints' linearization at the trial
-    point, ``A d_c = -c(x + d)`` over the equalities and the active inequalities, and
-    ``x + d + d_c`` is tried before any backtracking.
+    ``D`` and damping ``lambda = mu |r| / |r_0|``; ``mu`` falls by 4 where the merit
+    function falls by more than three quarters of what the model predicts (never below
+    ``min_damping``) and grows by 4 where it falls by less than a quarter or the step was
+    shortened, so that long chains of soft terms take damped Gauss-Newton steps instead
+    of overshooting.
     """
 
     name = "sqp"
@@ -287,21 +284,15 @@ class SQP:
             state = problem.retract(iterate.state, delta)
             trial = problem.constraints(state, jacobian=False) if problem.has_hard else None
             value = problem.energy(state) + (penalty * l1_violation(trial) if trial else 0.0)
-            return state, trial, value
+            return state, value
 
-        state, trial, new_merit = merit_at(step)
+        state, new_merit = merit_at(step)
         alpha, accepted = 1.0, new_merit <= merit + 1e-4 * slope and np.isfinite(new_merit)
-        if not accepted and trial is not None:
-            corrected = step + _correction(hessian, constraints, trial, mu_in, options, metric)
-            state, _, new_merit = merit_at(corrected)
-            accepted = new_merit <= merit + 1e-4 * slope and np.isfinite(new_merit)
-            if accepted:
-                step = corrected
         for _ in range(options["max_backtracks"]):
             if accepted:
                 break
             alpha *= 0.5
-            state, _, new_merit = merit_at(alpha * step)
+            state, new_merit = merit_at(alpha * step)
             accepted = new_merit <= merit + 1e-4 * alpha * slope and np.isfinite(new_merit)
         else:
             raise Stop(Termination.SMALL_STEP, "the merit function found no decrease")
@@ -338,20 +329,3 @@ def _linearized(constraints, step):
         constraints.inequality + constraints.inequality_jacobian @ step,
         None,
     )
-
-
-def _correction(hessian, constraints, trial, mu_in, options, metric):
-    """The second-order correction ``d_c``: least ``d_c^T H d_c`` with ``A d_c = -c(x + d)``.
-
-    ``A`` holds the equality rows and the inequality rows active in the step (a
-    positive multiplier) or violated at the trial point.
-    """
-    active = (mu_in > 0) | (trial.inequality < 0)
-    jacobian = sp.vstack(
-        [constraints.equality_jacobian, constraints.inequality_jacobian[active]], format="csr"
-    )
-    values = np.concatenate([trial.equality, trial.inequality[active]])
-    gradient = np.zeros(hessian.shape[0])
-    return solve_kkt(
-        hessian, gradient, jacobian, values, options["regularization"], metric=metric
-    ).step
