@@ -8,7 +8,8 @@ against the span of those before them. Above it, so that an assembly of 100,000 
 is analysed in seconds, sparse factorizations of ``A = J^T J`` do:
 
 - **The elimination.** ``A`` is factored as ``L D L^T`` (SuperLU, diagonal pivots)
-  with the unknowns in *leaf-first* order: surface parameters first, then the parts by
+  with the unknowns in *leaf-first* order: surface parameters and part parameters
+  (lengths, angles) first, then the parts by
   falling distance, in the graph of parts that constraints join, from the world (the
   fixed parts; a floating group from one of its parts). A part is then eliminated
   before the part it hangs from, so that its pivots measure what its own constraints
@@ -143,6 +144,8 @@ class Diagnosis:
     redundant: list  # Finding: constraints implied by the ones before them
     conflicting: list  # Finding: constraints the state leaves unsatisfied
     redundancy_complete: bool = True  # False: the search for redundant ones stopped early
+    parameters: list = field(default_factory=list)  # names of free parameters left free
+    parameter_dof: int = 0  # freedoms that change a part parameter
 
     @functools.cached_property
     def parts(self):
@@ -151,6 +154,8 @@ class Diagnosis:
 
     def describe(self):
         lines = [f"{self.dof} degree{'s' * (self.dof != 1)} of freedom left"]
+        if self.parameters:
+            lines.append(f"  parameters: {self.parameter_dof} free ({', '.join(self.parameters)})")
         lines += [f"  {p.describe()}" for p in self.parts if p.count]
         lines += [f"  redundant: {f.label}[{f.instance}]" for f in self.redundant]
         if not self.redundancy_complete:
@@ -176,6 +181,7 @@ def instance_parts(problem):
     row order; ``-1`` for the world or a fixed part, and for a missing second side."""
     free = np.full(problem.world + 1, -1, dtype=np.int64)
     free[problem.free_parts] = np.arange(len(problem.free_parts))
+    free = free[problem.frame_part]  # by frame: an end frame's is its part's
     sides = [[], []]
     for binding in problem.bindings:
         m = binding.term.count
@@ -226,7 +232,7 @@ def unconnected(problem):
 def elimination_order(problem, parts, count=None):
     """Unknowns in leaf-first order ``(n,)`` for the first ``count`` instances (all by
     default) whose free-part blocks are ``parts = instance_parts(problem)``: surface
-    parameters, then part blocks by falling graph distance from the world; and where
+    and part parameters, then pose blocks by falling graph distance from the world; and where
     each block starts in that order."""
     blocks = len(problem.free_parts)
     world = blocks
@@ -245,8 +251,8 @@ def elimination_order(problem, parts, count=None):
     depth = csgraph.dijkstra(graph, directed=False, indices=world, unweighted=True)[:blocks]
     ranked = np.argsort(-depth, kind="stable")
     poses = (POSE_SIZE * ranked[:, None] + np.arange(POSE_SIZE)).ravel()
-    uv = problem.size - problem.pose_size
-    starts = np.concatenate([np.arange(0, uv, 2), uv + POSE_SIZE * np.arange(blocks)])
+    rest = problem.block_sizes()[blocks:]  # uv pairs and parameter blocks
+    starts = np.concatenate([np.cumsum(rest) - rest, rest.sum() + POSE_SIZE * np.arange(blocks)])
     return np.concatenate([np.arange(problem.pose_size, problem.size), poses]), starts
 
 
@@ -368,6 +374,28 @@ def part_freedoms(problem, state, probes, scale, spanned=False):
     origins = state.translations[problem.free_parts]
     points = origins[:, :, None] + sizes[:, None, None] * np.cross(axes, shifts, axis=1)
     return Freedoms(names, directions, translation_rank, axes, points, rotation_rank)
+
+
+def parameter_freedoms(problem, probes, spanned):
+    """``(names, count, probes)``: the free parameters that null vectors ``probes (n, k)``
+    change, the number of independent freedoms among those changes, and the probes with
+    those freedoms taken out where they span the null space (``spanned``; orthonormal
+    columns), so that a freedom that changes a parameter is the parameter's and not
+    also a part's."""
+    rows = probes[problem.parameter_offset :]
+    if rows.size == 0:
+        return [], 0, probes
+    norms = np.linalg.norm(rows, axis=1)
+    largest = max(float(np.abs(probes).max(initial=0.0)), 1e-300)
+    moved = np.flatnonzero(norms > PART_RANK_TOLERANCE * largest)
+    free = np.flatnonzero(problem.parameter_free)
+    names = [problem.parameter_name(free[k]) for k in moved]
+    _, singular, vt = np.linalg.svd(rows, full_matrices=False)
+    count = int(np.sum(singular > PART_RANK_TOLERANCE * largest))
+    if spanned and count:
+        basis = vt[:count]
+        probes = probes - (probes @ basis.T) @ basis
+    return names, count, probes
 
 
 def _orthonormal(vectors):
@@ -554,12 +582,7 @@ def _sparse(problem, jacobian, owner, count, rng):
         if dof
         else np.zeros((problem.size, PROBES))
     )
-    blocks = np.concatenate(
-        [
-            np.arange(problem.pose_size) // POSE_SIZE,
-            len(problem.free_parts) + np.arange(problem.size - problem.pose_size) // 2,
-        ]
-    )
+    blocks = problem.column_blocks()
     search = redundant_instances(
         jacobian, owner, count, lambda k: elimination_order(problem, parts, k), blocks, dof
     )
@@ -596,10 +619,16 @@ def diagnose(problem, state, tolerance=1e-10, rng=None, dense_limit=DENSE_LIMIT)
         Finding(labels[which[i]], int(which[i]), int(instance[i]), float(residuals[i]))
         for i in worst
     ]
+    spanned = dof <= MAX_PROBES
+    if spanned:
+        probes = _orthonormal(probes)
+    parameters, parameter_dof, probes = parameter_freedoms(problem, probes, spanned)
     return Diagnosis(
         dof,
-        part_freedoms(problem, state, probes, scale, spanned=dof <= MAX_PROBES),
+        part_freedoms(problem, state, probes, scale, spanned=spanned),
         redundant,
         conflicting,
         search.complete,
+        parameters,
+        parameter_dof,
     )

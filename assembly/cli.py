@@ -17,8 +17,9 @@ from assembly.analysis import NotFactored, diagnose, unconnected
 from assembly.cutlist import BOM_COLUMNS, CUTLIST_COLUMNS, bill_of_materials, csv_text, cutlist
 from assembly.outputs import fresh_folder, poses_json, report_json, write_atomic, write_outputs
 from assembly.pcf import pcf_text
+from assembly.rounding import solve_rounded, solved_parts
 from assembly.snap import TWIST_STEP_DEG, snap_mates, unmatched_ports
-from assembly.solvers import get_solver, method_names, solve
+from assembly.solvers import get_solver, method_names
 from assembly.solvers.nlopt_adapter import NloptSolver
 from assembly.spec import SpecError, build_problem, load_spec
 from assembly.viz import VIEWS
@@ -150,8 +151,62 @@ def constraint_report(spec, placement, residuals, limit):
     return out
 
 
+def residual_limit(tolerance):
+    """The residual under which a constraint counts as satisfied, for an energy tolerance."""
+    return max(np.sqrt(tolerance), 1e-9)
+
+
+def parameter_report(rounding, rows):
+    """The report's ``parameters``: each free parameter solved (continuous and as cut, the
+    bound it is held at), the misfit that rounding leaves and the parameter to free,
+    the cut list and the bill of materials."""
+    first, last = rounding.continuous.state, rounding.result.state
+    problem = rounding.original
+    at_first = dict(problem.active_bounds(first))
+    at_last = dict(rounding.problem.active_bounds(last))
+    solved = []
+    for k in np.flatnonzero(problem.parameter_free):
+        parameter = problem.parameters[k]
+        bound = at_last.get(int(k)) or at_first.get(int(k))
+        solved.append(
+            {
+                "parameter": problem.parameter_name(k),
+                "unit": parameter.unit,
+                "solved": round(parameter.shown(first.parameters[k]), 9),
+                "cut": round(parameter.shown(last.parameters[k]), 9),
+                "rounded": int(k) in rounding.rounded,
+                "bound": bound,
+                "bound_value": None
+                if bound is None
+                else parameter.shown(parameter.lower if bound == "min" else parameter.upper),
+            }
+        )
+    return {
+        "solved": solved,
+        "misfit": rounding.misfit,
+        "free_to_close": rounding.free_to_close,
+        "cutlist": rows,
+        "bom": bill_of_materials(rows),
+    }
+
+
+def parameter_status(report, tolerance):
+    """``at_bound`` where the continuous solve leaves constraints unsatisfied with a
+    parameter at a bound, ``rounding_misfit`` where rounding leaves more than the limit;
+    otherwise the report's status."""
+    parameters = report["parameters"]
+    unsatisfied = not all(c["satisfied"] for c in report["constraints"])
+    if not unsatisfied:
+        return report["status"]
+    if parameters["misfit"] is not None:
+        return "rounding_misfit"
+    if any(entry["bound"] for entry in parameters["solved"]):
+        return "at_bound"
+    return report["status"]
+
+
 def report_of(spec, problem, placement, result, tolerance):
-    limit = max(np.sqrt(tolerance), 1e-9)
+    limit = residual_limit(tolerance)
     constraints = constraint_report(spec, placement, result.residuals, limit)
     status = result.status
     if status == "converged" and not all(c["satisfied"] for c in constraints):
@@ -177,7 +232,7 @@ def report_of(spec, problem, placement, result, tolerance):
         report["unmatched_ports"] = unmatched_ports(spec)
     if report["unconnected"] and status == "converged":
         report["status"] = "unconnected"
-    elif status == "converged" and any((left["dof"] or {}).values()):
+    elif status == "converged" and (any((left["dof"] or {}).values()) or left["parameter_dof"]):
         report["status"] = "underconstrained"
     return report
 
@@ -192,6 +247,8 @@ def freedoms(spec, problem, placement, state, tolerance):
             "dof_total": None,
             "dof_description": [str(error)],
             "free_rolls": [],
+            "free_parameters": [],
+            "parameter_dof": 0,
             "redundant": [],
             "redundancy_complete": False,
         }
@@ -203,6 +260,8 @@ def freedoms(spec, problem, placement, state, tolerance):
         "dof_total": diagnosis.dof,
         "dof_description": [freedom.describe() for freedom in moving],
         "free_rolls": free_rolls(spec, problem, state, moving),
+        "free_parameters": diagnosis.parameters,
+        "parameter_dof": diagnosis.parameter_dof,
         "redundant": list(names),
         "redundancy_complete": diagnosis.redundancy_complete,
     }
@@ -269,7 +328,11 @@ def summary(report):
         lines += [f"  {line}" for line in described[:LISTED]]
         if len(described) > LISTED:
             lines.append(f"  and {len(described) - LISTED} more parts (report.json lists them)")
-        lines += _sliding_line(total - sum(report["dof"].values()))
+        if report["free_parameters"]:
+            lines.append(
+                f"  parameters the constraints leave free: {', '.join(report['free_parameters'])}"
+            )
+        lines += _sliding_line(total - sum(report["dof"].values()) - report["parameter_dof"])
     if "unmatched_ports" in report:
         unmatched = report["unmatched_ports"]
         lines.append(
@@ -286,7 +349,40 @@ def summary(report):
             )
     if report["unconnected"]:
         lines.append("connected to nothing: " + ", ".join(report["unconnected"]))
+    if "parameters" in report:
+        lines += parameter_lines(report["parameters"])
     return "\n".join(lines)
+
+
+def parameter_lines(parameters):
+    """The summary's lines on solved parameters: bounds held, misfit, and the cut list."""
+    lines = []
+    for entry in parameters["solved"]:
+        if entry["bound"]:
+            lines.append(
+                f"{entry['parameter']} is at its {entry['bound']}, "
+                f"{entry['bound_value']:g} {entry['unit']}"
+            )
+    if parameters["misfit"] is not None:
+        lines.append(f"rounding to the steps leaves a misfit of {parameters['misfit']:.3g}")
+    if parameters["free_to_close"]:
+        lines.append(f"free {parameters['free_to_close']} (or mark its part field_fit) to close it")
+    rows = parameters["cutlist"]
+    lines.append("cut list:")
+    for row in rows[:LISTED]:
+        if row["kind"] == "pipe":
+            cut = f"cut {row['cut_length']:.1f} mm"
+            if row["cut_length"] != row["length"]:
+                cut += f" (solved {row['length']:.3f})"
+        else:
+            cut = f"{row['angle']:.2f} deg"
+        fit = ", field fit" if row["field_fit"] else ""
+        lines.append(
+            f"  {row['part']}: {row['kind']} NPS {row['size']} sch {row['schedule']}, {cut}{fit}"
+        )
+    if len(rows) > LISTED:
+        lines.append(f"  and {len(rows) - LISTED} more (cutlist.csv lists them)")
+    return lines
 
 
 def command_run(args, render_default=False, animate_default=False):
@@ -297,25 +393,30 @@ def command_run(args, render_default=False, animate_default=False):
     if "max_iterations" in spec.solver:
         options["max_iterations"] = int(spec.solver["max_iterations"])
     with stages(f"solved ({method})"):
-        result = solve(problem, method, **options)
+        rounding = solve_rounded(problem, method, residual_limit(tolerance), **options)
+    result, problem = rounding.result, rounding.problem
     with stages("counted the freedoms"):
         report = report_of(spec, problem, placement, result, tolerance)
-    rows = cutlist(spec.parts)
+    parts = spec.parts
+    if problem.parameters:
+        parts = solved_parts(problem, result.state, rounding.continuous.state)
+    rows = cutlist(parts)
     if rows:
-        report["parameters"] = {"cutlist": rows, "bom": bill_of_materials(rows)}
+        report["parameters"] = parameter_report(rounding, rows)
+        report["status"] = parameter_status(report, tolerance)
     out = output_folder(args.output)
     with stages(f"wrote {out}/"):
-        write_outputs(out, problem.names, problem.world_from_part(result.state), report, spec.parts)
+        write_outputs(out, problem.names, problem.world_from_part(result.state), report, parts)
         if rows:
             write_atomic(out / "cutlist.csv", csv_text(rows, CUTLIST_COLUMNS))
             write_atomic(out / "bom.csv", csv_text(report["parameters"]["bom"], BOM_COLUMNS))
-            write_atomic(out / "pipeline.pcf", pcf_text(spec.name, spec.parts, result.poses))
+            write_atomic(out / "pipeline.pcf", pcf_text(spec.name, parts, result.poses))
     if args.render or render_default:
         from assembly import viz
 
         rendering(out / "assembly.png")
         viz.render(
-            spec.parts,
+            parts,
             result.poses,
             out / "assembly.png",
             title=spec.name,
@@ -327,7 +428,7 @@ def command_run(args, render_default=False, animate_default=False):
 
         path = [problem.poses(record.state) for record in result.history]
         viz.animate(
-            spec.parts,
+            parts,
             path,
             out / "assembly.gif",
             title=spec.name,
@@ -366,7 +467,9 @@ def command_check(args):
     lines = [head, *feature_lines(spec)]
     lines.append(f"{diagnosis.dof} degree{'s' * (diagnosis.dof != 1)} of freedom left")
     lines += [f"  {diagnosis.freedoms.part(k).describe()}" for k in np.flatnonzero(counts)]
-    lines += _sliding_line(diagnosis.dof - int(counts.sum()))
+    if diagnosis.parameters:
+        lines.append(f"  parameters the constraints leave free: {', '.join(diagnosis.parameters)}")
+    lines += _sliding_line(diagnosis.dof - int(counts.sum()) - diagnosis.parameter_dof)
     named = dict.fromkeys(_label(spec, placement, f) for f in diagnosis.redundant)
     lines += [f"  redundant: {label}" for label in named]
     if not diagnosis.redundancy_complete:

@@ -1,9 +1,10 @@
 """The cut list and bill of materials of the parts made of a kind (SPEC, "Parameterized
 parts"): ``cutlist.csv`` and ``bom.csv``, and the same rows for ``report.json``.
 
-A pipe's ``length`` is the length solved for, ``cut_length`` the one to cut (the same
-where the length is given as a number); an elbow has its ``angle`` (degrees) and no
-length. Lengths in millimetres.
+A pipe's ``length`` is the length solved for with every free parameter continuous,
+``cut_length`` the one to cut: rounded to its step, or as the rounded solve left a
+field-fit part (the same where the length is given as a number); an elbow has its
+``angle`` (degrees, as cut) and no length. Lengths in millimetres.
 """
 
 import csv
@@ -27,13 +28,18 @@ def cutlist(parts):
                 "kind": made["kind"],
                 "size": made["size"],
                 "schedule": made["schedule"],
-                "length": made["length"] if pipe else None,
-                "cut_length": made["length"] if pipe else None,
-                "angle": None if pipe else made["angle"],
+                "length": _shown(made.get("solved", made["length"])) if pipe else None,
+                "cut_length": _shown(made["length"]) if pipe else None,
+                "angle": None if pipe else _shown(made["angle"]),
                 "field_fit": made["field_fit"],
             }
         )
     return rows
+
+
+def _shown(value):
+    """A length or angle to a millionth: no roundoff digits in the files."""
+    return round(float(value), 6)
 
 
 def bill_of_materials(rows):

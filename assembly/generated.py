@@ -6,14 +6,21 @@ elbow of centre-line radius ``R`` and angle ``t`` bends in the x-z plane toward 
 (R, 0, 0): ``outlet`` at (R - R cos t, 0, R sin t), axis (sin t, 0, cos t), up
 (cos t, 0, -sin t). Ports carry the outside radius. The mesh is a closed tube (outside
 and bore, annular ends) swept along the centre line.
+
+The end frame of a part with a free length or angle (``assembly.parameters``) is the
+outlet's frame turned so that the outlet reads ``origin 0, axis (0, 0, 1), up (1, 0,
+0)`` in it: a pipe's is the part frame moved ``L`` along z, an elbow's the part frame
+turned by ``t`` about the y axis through the centre (R, 0, 0).
 """
 
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
 import trimesh
 
 from assembly.catalog import elbow_radius, section
+from assembly.parameters import Shape
 from assembly.part import Port
 from energies.surfaces import Cylinder, Torus
 
@@ -76,6 +83,46 @@ def swept_tube(points, tangents, ups, outside, inside, sections=SECTIONS):
     return mesh
 
 
+END_PORT = Port.make([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+
+
+def pipe_end(values, constants):
+    """``part_from_end`` of pipes of lengths ``values (m, 1)`` and its derivative
+    ``(m, 1, 6)`` (see ``Shape``); no constants."""
+    m = len(values)
+    translation = np.zeros((m, 3))
+    translation[:, 2] = values[:, 0]
+    derivative = np.zeros((m, 1, 6))
+    derivative[:, 0, 2] = 1.0
+    return np.broadcast_to(np.eye(3), (m, 3, 3)), translation, derivative
+
+
+def elbow_end(values, constants):
+    """``part_from_end`` of elbows of angles ``values (m, 1)`` (radians) and radii
+    ``constants (m, 1)`` (mm), and its derivative ``(m, 1, 6)`` (see ``Shape``)."""
+    theta, radius = values[:, 0], constants[:, 0]
+    c, s = np.cos(theta), np.sin(theta)
+    m = len(values)
+    rotation = np.zeros((m, 3, 3))
+    rotation[:, 0, 0], rotation[:, 0, 2] = c, s
+    rotation[:, 1, 1] = 1.0
+    rotation[:, 2, 0], rotation[:, 2, 2] = -s, c
+    translation = np.column_stack([radius - radius * c, np.zeros(m), radius * s])
+    derivative = np.zeros((m, 1, 6))
+    derivative[:, 0, 0], derivative[:, 0, 2] = radius * s, radius * c
+    derivative[:, 0, 4] = 1.0
+    return rotation, translation, derivative
+
+
+def shape_of(made, parameters, field_fit=False):
+    """The ``Shape`` of a made part whose ``parameters`` (``Parameter``: the pipe's length
+    or the elbow's angle) are solved."""
+    if made.parameters["kind"] == "pipe":
+        return Shape(tuple(parameters), pipe_end, np.zeros(0), {"outlet": END_PORT}, field_fit)
+    radius = np.array([made.parameters["radius"]])
+    return Shape(tuple(parameters), elbow_end, radius, {"outlet": END_PORT}, field_fit)
+
+
 def make(kind, size, schedule="40", length=None, radius="long", angle=90.0):
     """The ``Generated`` part of ``kind`` ``"pipe"`` (``length`` mm) or ``"elbow"``
     (``radius`` long, short or mm; ``angle`` degrees, strictly between 0 and 180)."""
@@ -106,3 +153,33 @@ def make(kind, size, schedule="40", length=None, radius="long", angle=90.0):
     mesh = swept_tube(*frames, r_out, r_in)
     ports = {"inlet": inlet, "outlet": outlet}
     return Generated(mesh, ports, surfaces, parameters)
+
+
+def solved(part, values, continuous=None):
+    """A part with a shape made again at its solved parameter ``values (k,)`` (units
+    inside): mesh, ports, surfaces and catalogue from them. The catalogue also holds
+    ``solved``, the ``continuous (k,)`` values (before rounding; ``values`` by default)
+    in the spec's units."""
+    values = np.asarray(values, dtype=float)
+    continuous = values if continuous is None else np.asarray(continuous, dtype=float)
+    shape = part.shape.with_values(values)
+    old = part.catalogue
+    arguments = {"kind": old["kind"], "size": old["size"], "schedule": old["schedule"]}
+    if old["kind"] == "pipe":
+        arguments["length"] = float(values[0])
+    else:
+        arguments.update(radius=old["radius"], angle=shape.parameters[0].shown())
+    made = make(**arguments)
+    catalogue = {
+        **made.parameters,
+        "field_fit": old["field_fit"],
+        "solved": shape.parameters[0].shown(continuous[0]),
+    }
+    return replace(
+        part,
+        mesh=made.mesh,
+        ports=dict(made.ports),
+        surfaces=dict(made.surfaces),
+        catalogue=catalogue,
+        shape=shape,
+    )

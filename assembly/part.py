@@ -61,6 +61,9 @@ class Part:
     catalogue : for a part made from catalogue parameters (``assembly.generated``), its
         ``kind``, ``size``, ``schedule``, ``length`` (mm), ``angle`` (degrees) and
         ``field_fit``; ``None`` for a part of a mesh file.
+    shape : for a part whose dimensions are solved, its ``assembly.parameters.Shape``
+        (the parameters and the end frame that moves with them); ``None`` for a rigid
+        part. ``ports`` hold the features at the shape's start values.
     ports, points, surfaces : named features in part coordinates. ``surfaces`` holds
         parametric surfaces of ``energies.surfaces``; the whole mesh surface is always
         available as ``"mesh"`` (its implicit function, built once).
@@ -74,6 +77,7 @@ class Part:
     points: dict = field(default_factory=dict)
     surfaces: dict = field(default_factory=dict)
     catalogue: dict | None = None  # the parameters of a part made of a kind (``generated``)
+    shape: object = None  # assembly.parameters.Shape where parameters are solved
 
     @classmethod
     def from_file(cls, name, path, **kwargs):

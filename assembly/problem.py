@@ -1,19 +1,38 @@
 """The global least-squares problem: variable blocks, stacked residuals, sparse Jacobian.
 
 Unknowns are one pose block (6 numbers, ``energies.rotations`` convention) per free
-part, then one ``(u, v)`` block (2 numbers) per sliding surface parameter. Fixed parts
-and the world frame have no columns. Soft terms give the weighted residual
+part, then one ``(u, v)`` block (2 numbers) per sliding surface parameter, then one
+block per part with free parameters (``assembly.parameters``: its free lengths and
+angles). Fixed parts, fixed parameters and the world frame have no columns.
+
+Terms bind *frames*: frame ``i < P`` is part ``i``'s own, frame ``P`` the world, and
+frame ``P + 1 + j`` the end frame of the ``j``-th part with a shape, whose pose
+``world_from_part part_from_end(q)`` moves with the part's parameters ``q``. A term's
+Jacobian with respect to an end frame's increment reaches the part's pose through the
+frame's lever ``R t_e`` (``[I, -[R t_e]x; 0, I]``) and its parameters through the
+frame's velocity ``(R dt_e/dq, R w)``. Free parameters stay within their bounds: the
+retraction clips them, and at a bound the gradient loses the component that points
+out (``project_gradient``); ``sqp`` takes the bounds as inequalities
+(``bound_constraints``). Soft terms give the weighted residual
 ``r = sqrt(w) c`` (``sqrt(w) min(0, c)`` for inequalities) with energy ``E = |r|^2``
 and gradient ``2 J^T r``; hard terms are kept apart as constraints ``c = 0`` or
 ``c >= 0`` for the methods that enforce them exactly.
 """
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
-from energies.rotations import POSE_SIZE, left_jacobian, orthonormalize, pose_from_matrix, retract
+from energies.rotations import (
+    POSE_SIZE,
+    left_jacobian,
+    orthonormalize,
+    pose_from_matrix,
+    retract,
+    skew,
+)
 
 UV_SIZE = 2
 
@@ -24,12 +43,14 @@ class State:
 
     ``rotations (P + 1, 3, 3)`` and ``translations (P + 1, 3)`` hold every part's
     ``world_from_part`` in part order, then the world frame (identity) last;
-    ``uv (U, 2)`` holds the sliding surface parameters.
+    ``uv (U, 2)`` holds the sliding surface parameters, ``parameters (Q,)`` every
+    parameter of the parts with shapes, free or fixed (mm, radians).
     """
 
     rotations: np.ndarray
     translations: np.ndarray
     uv: np.ndarray
+    parameters: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -53,7 +74,7 @@ class Binding:
     """One term added to the problem: which parts and parameters its instances read."""
 
     term: object
-    sides: list  # per side: an int (the same part for every instance) or an (m,) int array
+    sides: list  # per side: an int (the same frame for every instance) or an (m,) int array
     uv_blocks: list  # per uv side: (m,) indices into State.uv
     sqrt_weight: np.ndarray  # (m, 1)
     hard: bool
@@ -95,15 +116,64 @@ class Problem:
         self.bindings = []
         self._uv_start = []
         self._layouts = {}
+        self._frames_cache = None
+        self._shapes()
+
+    def _shapes(self):
+        """End frames and parameters of the parts with shapes."""
+        shaped = [i for i, part in enumerate(self.parts) if part.shape is not None]
+        self.frame_part = np.concatenate([np.arange(self.world + 1), shaped]).astype(np.int64)
+        self.end_frame = {i: self.world + 1 + k for k, i in enumerate(shaped)}
+        parameters = [(i, p) for i in shaped for p in self.parts[i].shape.parameters]
+        self.parameters = [p for _, p in parameters]
+        self.parameter_part = np.array([i for i, _ in parameters], dtype=np.int64)
+        self._parameter_start = np.array([p.value for p in self.parameters], dtype=float)
+        self.lower = np.array([p.lower for p in self.parameters], dtype=float)
+        self.upper = np.array([p.upper for p in self.parameters], dtype=float)
+        self._set_free(np.array([p.free for p in self.parameters], dtype=bool))
+        groups = {}
+        first = 0
+        for k, i in enumerate(shaped):
+            shape = self.parts[i].shape
+            count = len(shape.parameters)
+            entry = groups.setdefault(shape.placement, ([], [], []))
+            entry[0].append(self.world + 1 + k)
+            entry[1].append(np.arange(first, first + count))
+            entry[2].append(shape.constants)
+            first += count
+        self._placements = [
+            (placement, np.array(frames), np.array(columns), np.array(constants, dtype=float))
+            for placement, (frames, columns, constants) in groups.items()
+        ]
+
+    def _set_free(self, free):
+        self.parameter_free = free
+        self.parameter_column = np.full(free.size, -1, dtype=np.int64)
+        self.parameter_column[free] = self.parameter_offset + np.arange(int(free.sum()))
 
     @property
     def pose_size(self):
         return POSE_SIZE * len(self.free_parts)
 
     @property
+    def parameter_offset(self):
+        """The first column of the parameters, after the poses and the uv pairs."""
+        return self.pose_size + UV_SIZE * len(self._uv_start)
+
+    @property
     def size(self):
         """Number of unknowns."""
-        return self.pose_size + UV_SIZE * len(self._uv_start)
+        return self.parameter_offset + int(np.count_nonzero(self.parameter_free))
+
+    def with_parameters(self, values, fixed):
+        """The same problem with the parameters ``fixed (Q,) bool`` held at ``values
+        (Q,)``, and the others free as before. The bindings are shared: the new problem
+        must not be added to. A state of either problem is a state of the other."""
+        other = copy.copy(self)
+        other._frames_cache = None
+        other._parameter_start = np.where(fixed, values, self._parameter_start)
+        other._set_free(self.parameter_free & ~np.asarray(fixed, dtype=bool))
+        return other
 
     def add(self, term, parts, weight=1.0, hard=False, uv=(), label=None, order=None):
         """Bind a term to parts.
@@ -112,8 +182,9 @@ class Problem:
         ----------
         term : a term of ``energies.terms`` with ``count`` instances.
         parts : one entry per side of the term: a part name (every instance), ``None``
-            (the world frame), a sequence of ``count`` names, or a ``(count,)`` int array
-            of part indices (``problem.world`` for the world frame).
+            (the world frame), a sequence of ``count`` names, or a frame index or a
+            ``(count,)`` int array of them (``problem.world`` for the world frame,
+            ``problem.end_frame[i]`` for part ``i``'s end).
         weight : float or (count,) floats, the energy weight of each instance.
         hard : enforce exactly (methods that take hard constraints) instead of weighting.
         uv : one ``(count, 2)`` array of starting surface parameters per uv side.
@@ -154,14 +225,16 @@ class Problem:
             return self.world
         if isinstance(entry, str):
             return self.index[entry]
+        if isinstance(entry, (int, np.integer)):
+            entry = np.full(count, entry, dtype=np.int64)
         if isinstance(entry, np.ndarray) and entry.dtype.kind in "iu":
             indices = entry.astype(np.int64)
         else:
             indices = np.array([self.world if e is None else self.index[e] for e in entry])
         if indices.shape != (count,):
             raise ValueError(f"expected {count} parts, got {len(indices)}")
-        if np.any((indices < 0) | (indices > self.world)):
-            raise ValueError("part indices out of range")
+        if np.any((indices < 0) | (indices >= self.frame_part.size)):
+            raise ValueError("frame indices out of range")
         return int(indices[0]) if np.all(indices == indices[0]) else indices
 
     # states
@@ -170,10 +243,11 @@ class Problem:
         rotations = np.concatenate([self._start_rotations, np.eye(3)[None]])
         translations = np.concatenate([self._start_translations, np.zeros((1, 3))])
         uv = np.array(self._uv_start, dtype=float).reshape(-1, UV_SIZE)
-        return State(rotations, translations, uv)
+        return State(rotations, translations, uv, self._parameter_start.copy())
 
     def retract(self, state, delta):
-        """The state moved by an increment ``delta (n,)``: poses by the retraction, uv added."""
+        """The state moved by an increment ``delta (n,)``: poses by the retraction, uv
+        added, free parameters added and clipped to their bounds."""
         delta = np.asarray(delta, dtype=float)
         poses = delta[: self.pose_size].reshape(-1, POSE_SIZE)
         rotations = state.rotations.copy()
@@ -181,8 +255,62 @@ class Problem:
         rotations[self.free_parts], translations[self.free_parts] = retract(
             state.rotations[self.free_parts], state.translations[self.free_parts], poses
         )
-        uv = state.uv + delta[self.pose_size :].reshape(-1, UV_SIZE)
-        return State(rotations, translations, uv)
+        uv = state.uv + delta[self.pose_size : self.parameter_offset].reshape(-1, UV_SIZE)
+        parameters = state.parameters.copy()
+        free = self.parameter_free
+        parameters[free] = np.clip(
+            parameters[free] + delta[self.parameter_offset :], self.lower[free], self.upper[free]
+        )
+        return State(rotations, translations, uv, parameters)
+
+    def at_bounds(self, state, direction):
+        """``(n,)`` bool: the free parameters at a bound that ``direction (n,)`` would
+        cross (below the lower one where it falls, above the upper where it rises)."""
+        out = np.zeros(self.size, dtype=bool)
+        free = self.parameter_free
+        q, d = state.parameters[free], direction[self.parameter_offset :]
+        out[self.parameter_offset :] = ((q <= self.lower[free]) & (d < 0)) | (
+            (q >= self.upper[free]) & (d > 0)
+        )
+        return out
+
+    def project_gradient(self, state, gradient):
+        """The gradient without the components that point out of the bounds: zero where
+        a free parameter at a bound would have to cross it to descend."""
+        return np.where(self.at_bounds(state, -gradient), 0.0, gradient)
+
+    def bound_constraints(self, state):
+        """The finite bounds of the free parameters as ``Constraints`` (inequalities only):
+        ``q - lower >= 0`` and ``upper - q >= 0``."""
+        free = np.flatnonzero(self.parameter_free)
+        columns = self.parameter_column[free]
+        q = state.parameters[free]
+        rows, values, cols, signs = [], [], [], []
+        for bound, sign in ((self.lower[free], 1.0), (self.upper[free], -1.0)):
+            finite = np.isfinite(bound)
+            values.append(sign * (q[finite] - bound[finite]))
+            cols.append(columns[finite])
+            signs.append(np.full(int(finite.sum()), sign))
+        values, cols, signs = (np.concatenate(a) for a in (values, cols, signs))
+        rows = np.arange(values.size)
+        jacobian = sp.csr_matrix((signs, (rows, cols)), shape=(values.size, self.size))
+        empty = sp.csr_matrix((0, self.size))
+        return Constraints(np.zeros(0), empty, values, jacobian)
+
+    def active_bounds(self, state):
+        """``[(parameter index, "min" | "max")]`` of the free parameters at a bound."""
+        out = []
+        for k in np.flatnonzero(self.parameter_free):
+            q = state.parameters[k]
+            if q <= self.lower[k]:
+                out.append((int(k), "min"))
+            elif q >= self.upper[k]:
+                out.append((int(k), "max"))
+        return out
+
+    def parameter_name(self, k):
+        """``part.name`` of parameter ``k``, e.g. ``spool.length``."""
+        return f"{self.names[self.parameter_part[k]]}.{self.parameters[k].name}"
 
     def retraction_jacobian(self, delta):
         """``(n, n)`` CSR: world increments at ``retract(s, delta)`` per unit change of ``delta``.
@@ -199,7 +327,7 @@ class Problem:
         first = POSE_SIZE * np.arange(len(poses))[:, None, None]
         rows = np.broadcast_to(first + np.arange(POSE_SIZE)[:, None], blocks.shape).ravel()
         cols = np.broadcast_to(first + np.arange(POSE_SIZE)[None, :], blocks.shape).ravel()
-        uv = np.arange(self.pose_size, self.size)
+        uv = np.arange(self.pose_size, self.size)  # uv pairs and parameters
         return sp.csr_matrix(
             (
                 np.concatenate([blocks.ravel(), np.ones(uv.size)]),
@@ -225,31 +353,105 @@ class Problem:
         return dict(zip(self.names, self.world_from_part(state), strict=True))
 
     def variable_scale(self):
-        """Typical size of each unknown: the part's size for translations, 1 for the rest."""
+        """Typical size of each unknown: the part's size for translations and lengths, 1
+        for the rest (radians, surface parameters)."""
         scale = np.ones(self.size)
         scale[: self.pose_size].reshape(-1, POSE_SIZE)[:, :3] = self.sizes[self.free_parts, None]
+        free = np.flatnonzero(self.parameter_free)
+        lengths = np.array([self.parameters[k].unit == "mm" for k in free], dtype=bool)
+        scale[self.parameter_column[free[lengths]]] = self.sizes[self.parameter_part[free[lengths]]]
         return scale
 
     def block_sizes(self):
-        """Sizes of the unknowns' blocks in column order: 6 per free part, 2 per uv pair."""
+        """Sizes of the unknowns' blocks in column order: 6 per free part, 2 per uv pair,
+        then the free parameters of each part with a shape."""
+        parts = self.parameter_part[self.parameter_free]
+        _, counts = np.unique(parts, return_counts=True)
         return np.concatenate(
-            [np.full(len(self.free_parts), POSE_SIZE), np.full(len(self._uv_start), UV_SIZE)]
+            [
+                np.full(len(self.free_parts), POSE_SIZE),
+                np.full(len(self._uv_start), UV_SIZE),
+                counts,
+            ]
         ).astype(np.int64)
 
+    def column_blocks(self):
+        """``(n,)`` the block of each unknown, in the order of ``block_sizes``."""
+        sizes = self.block_sizes()
+        return np.repeat(np.arange(sizes.size), sizes)
+
     def column_names(self):
-        """A readable name per unknown, e.g. ``elbow.tx`` or ``uv3.u``."""
+        """A readable name per unknown, e.g. ``elbow.tx``, ``uv3.u`` or ``spool.length``."""
         names = []
         for i in self.free_parts:
             names += [f"{self.names[i]}.{c}" for c in ("tx", "ty", "tz", "rx", "ry", "rz")]
         for k in range(len(self._uv_start)):
             names += [f"uv{k}.u", f"uv{k}.v"]
+        names += [self.parameter_name(k) for k in np.flatnonzero(self.parameter_free)]
         return names
 
     # evaluation
 
+    def frames(self, state):
+        """Poses of every frame at a state, and what their Jacobians need.
+
+        Returns ``(rotations (G, 3, 3), translations (G, 3), levers (G, 3), velocities
+        (G, K, 6), columns (G, K))`` over the ``G`` frames: each end frame's lever ``R
+        t_e`` (world axes, from its part's origin), per parameter its velocity ``(R
+        dt_e/dq, R w)`` and the parameter's column (``-1`` where fixed or absent); zero
+        levers and no columns for the parts' own frames and the world.
+        """
+        cached = self._frames_cache
+        if cached is not None and cached[0] is state:
+            return cached[1]
+        count = self.frame_part.size
+        width = max((len(p[2][0]) for p in self._placements), default=0)
+        rotations = np.empty((count, 3, 3))
+        translations = np.empty((count, 3))
+        rotations[: self.world + 1] = state.rotations
+        translations[: self.world + 1] = state.translations
+        levers = np.zeros((count, 3))
+        velocities = np.zeros((count, width, 6))
+        columns = np.full((count, width), -1, dtype=np.int64)
+        for placement, frames, parameters, constants in self._placements:
+            part = self.frame_part[frames]
+            rotation, translation, derivative = placement(state.parameters[parameters], constants)
+            r = state.rotations[part]
+            levers[frames] = np.einsum("mij,mj->mi", r, translation)
+            rotations[frames] = r @ rotation
+            translations[frames] = levers[frames] + state.translations[part]
+            k = parameters.shape[1]
+            velocities[frames, :k, :3] = np.einsum("mij,mkj->mki", r, derivative[:, :, :3])
+            velocities[frames, :k, 3:] = np.einsum("mij,mkj->mki", r, derivative[:, :, 3:])
+            columns[frames, :k] = self.parameter_column[parameters]
+        found = (rotations, translations, levers, velocities, columns)
+        self._frames_cache = (state, found)
+        return found
+
     def _arguments(self, binding, state):
-        poses = [(state.rotations[s], state.translations[s]) for s in binding.sides]
+        rotations, translations = self.frames(state)[:2]
+        poses = [(rotations[s], translations[s]) for s in binding.sides]
         return poses, [state.uv[block] for block in binding.uv_blocks]
+
+    def _side_triplets(self, rows, side, block, scale, frames):
+        """COO entries of one side's Jacobian block ``(m, k, 6)`` (by the side's frame's
+        increment): its part's pose columns and, for end frames, its parameters'."""
+        block = block * scale[:, :, None]
+        part = self.frame_part[side]
+        if np.all(np.asarray(side) <= self.world):
+            return [_triplets(rows, self.pose_column[part], block)]
+        _, _, levers, velocities, columns = frames
+        m = rows.shape[0]
+        lever = np.broadcast_to(levers[side], (m, 3))
+        pose = block.copy()
+        pose[:, :, 3:] -= block[:, :, :3] @ skew(lever)
+        out = [_triplets(rows, self.pose_column[part], pose)]
+        velocity = np.broadcast_to(velocities[side], (m, *velocities.shape[1:]))
+        column = np.broadcast_to(columns[side], (m, columns.shape[1]))
+        for j in range(columns.shape[1]):
+            dq = np.einsum("mki,mi->mk", block, velocity[:, j])[:, :, None]
+            out.append(_triplets(rows, column[:, j], dq))
+        return out
 
     def _layout(self, bindings):
         """Row starts ``(m,)`` of each binding's instances, stacked by their ``order``, and
@@ -277,6 +479,7 @@ class Problem:
         starts, n_rows, _, _ = self._layout(bindings)
         residual = np.empty(n_rows)
         triplets = []
+        frames = self.frames(state)
         for binding, first in zip(bindings, starts, strict=True):
             poses, uv = self._arguments(binding, state)
             if jacobian:
@@ -292,11 +495,10 @@ class Problem:
             residual[rows] = scale * c
             if not jacobian:
                 continue
-            columns = [self.pose_column[side] for side in binding.sides] + [
-                self.pose_size + UV_SIZE * block for block in binding.uv_blocks
-            ]
-            blocks = list(evaluation.pose_jacobians) + list(evaluation.uv_jacobians)
-            for cols, block in zip(columns, blocks, strict=True):
+            for side, block in zip(binding.sides, evaluation.pose_jacobians, strict=True):
+                triplets += self._side_triplets(rows, side, block, scale, frames)
+            for uv_block, block in zip(binding.uv_blocks, evaluation.uv_jacobians, strict=True):
+                cols = self.pose_size + UV_SIZE * uv_block
                 triplets.append(_triplets(rows, cols, block * scale[:, :, None]))
         if not jacobian:
             return residual

@@ -6,7 +6,10 @@ stopping test, one history and one callback. Problems are least-squares problems
 a retraction: ``initial_state()``, ``size``, ``evaluate(state) -> (r, J)``,
 ``residual(state) -> r`` (the values alone, for trial steps),
 ``retract(state, delta)``, ``variable_scale()``, ``instance_residuals(state)``, and for
-hard constraints ``has_hard`` and ``constraints(state)``.
+hard constraints ``has_hard`` and ``constraints(state)``. A problem with bounds on some
+unknowns also has ``project_gradient(state, g)`` (the gradient less what points out of
+them, which every stopping test reads), ``at_bounds(state, direction)`` and
+``bound_constraints(state)``.
 """
 
 import time
@@ -87,6 +90,9 @@ class Counted:
         """
         residual, jacobian = self.problem.evaluate(state)
         self.evaluations += not counted
+        gradient = 2.0 * (jacobian.T @ residual)
+        if hasattr(self.problem, "project_gradient"):
+            gradient = self.problem.project_gradient(state, gradient)
         violation = 0.0
         if getattr(self.problem, "has_hard", False):
             memory["constraints"] = self.problem.constraints(state)
@@ -96,7 +102,7 @@ class Counted:
             residual,
             jacobian,
             float(residual @ residual),
-            2.0 * (jacobian.T @ residual),
+            gradient,
             violation,
             memory=memory,
         )

@@ -16,6 +16,10 @@ hardly see (a seated face sliding in its plane, once the face is level) gets a
 damping near zero, and the step, which damping makes ``D``-orthogonal rather than
 orthogonal to the free directions, sends the part far along them.
 
+Unknowns with bounds (free parameters) are projected: the retraction clips them, and
+an unknown at a bound that the step would cross is held there for the iteration (its
+column of ``J`` dropped), so that the others settle with it at the bound.
+
 The linear solve is a sparse direct factorization (SuperLU) up to ``direct_limit``
 unknowns and preconditioned conjugate gradients (block-Jacobi on 6x6 pose blocks)
 above it; ``linear_solver`` forces one.
@@ -51,8 +55,13 @@ class LevenbergMarquardt:
 
     def update(self, problem, iterate, options):
         jac = iterate.jacobian
-        normal = (jac.T @ jac).tocsr()
         rhs = -(jac.T @ iterate.residual)
+        if hasattr(problem, "at_bounds"):
+            held = problem.at_bounds(iterate.state, rhs)
+            if held.any():
+                jac = jac @ sp.diags((~held).astype(float))
+                rhs = np.where(held, 0.0, rhs)
+        normal = (jac.T @ jac).tocsr()
         scaling = marquardt_scaling(problem, normal)
         mu = iterate.memory["damping"]
         relative = np.sqrt(iterate.energy) / max(iterate.memory["start_norm"], 1e-300)

@@ -4,6 +4,7 @@ nlopt runs in the chart ``x -> retract(start, x)`` around the starting state; gr
 reach the chart through ``problem.retraction_jacobian(x)``. Hard equalities and
 inequalities become nlopt's vector constraints (``c_eq = 0``, projected onto the row
 space of its Jacobian at the start; ``-c_in <= 0``) where the algorithm takes them.
+Bounds of free parameters are nlopt's bounds, moved into the chart.
 Return codes and nlopt's exceptions map to ``Termination`` here and nowhere else.
 """
 
@@ -184,7 +185,7 @@ class NloptSolver:
         opt = nlopt.opt(getattr(nlopt, self.algorithm), n)
         running.append(opt)
         opt.set_min_objective(objective)
-        self._configure(opt, problem, options)
+        self._configure(opt, problem, start.state, options)
         if getattr(problem, "has_hard", False):
             self._add_constraints(opt, problem, at, options)
         termination, message = Termination.SMALL_STEP, ""
@@ -213,7 +214,7 @@ class NloptSolver:
         termination, message = stalled(problem, best["iterate"], termination, message, options)
         return best["iterate"], termination, message
 
-    def _configure(self, opt, problem, options):
+    def _configure(self, opt, problem, state, options):
         limit = options["max_evaluations"]
         if limit is None:
             per_iteration = 20 * problem.size if self.derivative_free else 2
@@ -226,10 +227,18 @@ class NloptSolver:
         scale = problem.variable_scale()
         if self.derivative_free:
             opt.set_initial_step(0.05 * scale)
+        lower, upper = np.full(problem.size, -np.inf), np.full(problem.size, np.inf)
         if self.global_ or options["bounds"] is not None:
             reach = options["bounds"] if options["bounds"] is not None else 1.0
-            opt.set_lower_bounds(-reach * scale * np.pi)
-            opt.set_upper_bounds(reach * scale * np.pi)
+            lower, upper = -reach * scale * np.pi, reach * scale * np.pi
+        if hasattr(problem, "parameter_free") and problem.parameter_free.any():
+            free = problem.parameter_free
+            q = state.parameters[free]
+            lower[problem.parameter_offset :] = problem.lower[free] - q
+            upper[problem.parameter_offset :] = problem.upper[free] - q
+        if np.isfinite(lower).any() or np.isfinite(upper).any():
+            opt.set_lower_bounds(lower)
+            opt.set_upper_bounds(upper)
         if self.algorithm in NEEDS_LOCAL:
             local_algorithm = nlopt.LN_BOBYQA if self.derivative_free else nlopt.LD_LBFGS
             local = nlopt.opt(local_algorithm, problem.size)

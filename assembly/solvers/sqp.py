@@ -8,7 +8,8 @@ iteration solves the quadratic program of the Gauss-Newton model,
 with ``H = 2 J^T J``, by a primal-dual active set over the inequalities (``solve_qp``,
 which the spacetime module shares with its own Hessian), each change one sparse KKT
 solve (``solve_kkt``). The step is taken by backtracking on the exact L1 merit function
-``E + rho (|c_eq|_1 + |min(0, c_in)|_1)``.
+``E + rho (|c_eq|_1 + |min(0, c_in)|_1)``. Bounds of the unknowns (free parameters)
+join the inequalities of the QP.
 
 ``solve_kkt`` regularizes the KKT matrix to the quasi-definite
 ``[[H + E1, A^T], [A, -e2 I]]`` (``E1`` diagonal: each entry a small fraction of its
@@ -225,7 +226,19 @@ def solve_qp(
 
 
 def _constraints_of(problem, iterate):
-    return iterate.memory.get("constraints") or Constraints.none(problem.size)
+    """The hard constraints at an iterate, with the bounds of its unknowns where it has any."""
+    constraints = iterate.memory.get("constraints") or Constraints.none(problem.size)
+    if not hasattr(problem, "bound_constraints"):
+        return constraints
+    bounds = problem.bound_constraints(iterate.state)
+    if not bounds.inequality.size:
+        return constraints
+    return Constraints(
+        constraints.equality,
+        constraints.equality_jacobian,
+        np.concatenate([constraints.inequality, bounds.inequality]),
+        sp.vstack([constraints.inequality_jacobian, bounds.inequality_jacobian], format="csr"),
+    )
 
 
 def l1_violation(constraints):

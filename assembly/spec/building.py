@@ -108,10 +108,7 @@ def build_problem(spec):
             if name != "uv":
                 columns[name] = np.array([start[name] for start in starts])
         term = energy.build(columns, options, int(sizes.sum()))
-        sides = []
-        for side in term.sides:
-            index = np.array([c.sides.get(side, WORLD) for c in group], dtype=np.int64)
-            sides.append(np.repeat(np.where(index == WORLD, problem.world, index), sizes))
+        sides = [np.repeat(_frames(problem, group, side), sizes) for side in term.sides]
         indices = np.array([c.index for c in group], dtype=np.int64)
         uv = [np.array([s["uv"][k] for s in starts]) for k in range(len(term.uv_sides))]
         problem.add(
@@ -128,6 +125,19 @@ def build_problem(spec):
         start[indices], stop[indices] = first, first + sizes
         constraint_of.append(np.repeat(indices, sizes))
     return problem, Placement(binding_of, start, stop, constraint_of)
+
+
+def _frames(problem, group, side):
+    """``(len(group),)`` the frame each constraint of a group binds on ``side``: its
+    part's own, the part's end frame, or the world."""
+    out = np.empty(len(group), dtype=np.int64)
+    for k, c in enumerate(group):
+        index = c.sides.get(side, WORLD)
+        if index == WORLD:
+            out[k] = problem.world
+        else:
+            out[k] = problem.end_frame[index] if c.ends.get(side) else index
+    return out
 
 
 def _starts(energy, group, spec):

@@ -13,10 +13,12 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-from assembly.generated import make
+from assembly.generated import make, shape_of
+from assembly.parameters import Parameter
 from assembly.part import Part, Port, load_mesh
 from assembly.ports import find_ports
 from assembly.problem import check_rigid
@@ -53,6 +55,8 @@ SURFACE_KEYS = {
     "cone": {"apex", "axis", "half_angle"},
 }
 WORLD = -1  # the part index of the world frame in a record's sides
+# name: default min, default max, and the open range they must lie in (mm, degrees)
+FREE_DEFAULTS = {"length": (1.0, 12000.0, 0.0, math.inf), "angle": (1.0, 179.0, 0.0, 180.0)}
 
 
 @dataclass
@@ -61,7 +65,9 @@ class Constraint:
 
     ``keys`` holds the entry as written (less ``type``, ``weight`` and ``hard``);
     ``values`` each key's resolved value (see ``energies.registry``); ``sides`` the index
-    of the part each side of the term binds (``WORLD`` for the world frame); ``where``
+    of the part each side of the term binds (``WORLD`` for the world frame), ``ends``
+    the sides that bind the end frame of their part (``assembly.parameters``), where
+    their features are given; ``where``
     names the entry in messages and ``index`` is its place among the spec's constraints.
     """
 
@@ -74,6 +80,7 @@ class Constraint:
     values: dict = field(default_factory=dict)
     sides: dict = field(default_factory=dict)
     index: int = 0
+    ends: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -313,9 +320,9 @@ def _parts(check, parts_table, base, units=None):
             check.fail(where, f"part name {name!r} must match [A-Za-z_][A-Za-z0-9_-]*")
         check.table(table, where)
         check.keys(table, PART_KEYS, where)
-        catalogue = None
+        catalogue = shape = None
         if "kind" in table:
-            mesh, (ports, points, surfaces), catalogue = made.get(table, where)
+            mesh, (ports, points, surfaces), catalogue, shape = made.get(table, where)
         else:
             if "mesh" not in table:
                 check.fail(where, 'a part needs mesh = "<file>", or kind = "pipe" or "elbow"')
@@ -340,14 +347,14 @@ def _parts(check, parts_table, base, units=None):
                 scaled_meshes[key] = mesh.copy().apply_scale(factor)
             mesh = scaled_meshes[key]
             ports, points, surfaces = _scaled(factor, ports, points, surfaces)
+        if shape is not None and table.keys() & {"ports", "points", "surfaces"}:
+            check.fail(where, "a part with a free length or angle takes no feature tables")
         tables.append(table)
-        parts.append((name, mesh, fixed, ports, points, surfaces, catalogue))
+        parts.append((name, mesh, fixed, ports, points, surfaces, catalogue, shape))
     poses = _pose_arrays(check, tables, names)
     return [
-        Part(name, mesh, pose, fixed, ports, points, surfaces, catalogue)
-        for (name, mesh, fixed, ports, points, surfaces, catalogue), pose in zip(
-            parts, poses, strict=True
-        )
+        Part(name, mesh, pose, *features)
+        for (name, mesh, *features), pose in zip(parts, poses, strict=True)
     ], poses
 
 
@@ -377,9 +384,6 @@ class _Made:
         for key in ("length", "radius", "angle"):
             if key in table and key not in allowed:
                 check.fail(f"{where}.{key}", f"a {kind} takes no {key}")
-        for key in ("length", "angle"):
-            if isinstance(table.get(key), dict):
-                check.fail(f"{where}.{key}", "a free parameter is not solved yet; give a number")
         if kind == "pipe" and "length" not in table:
             check.fail(where, "a pipe needs length = <mm>")
         field_fit = check.boolean(table.get("field_fit", False), f"{where}.field_fit")
@@ -388,14 +392,23 @@ class _Made:
             "size": _designation(table["size"]),
             "schedule": _designation(table.get("schedule", "40")),
         }
-        if kind == "pipe":
-            arguments["length"] = check.number(table["length"], f"{where}.length", positive=True)
+        name = "length" if kind == "pipe" else "angle"
+        raw = table.get(name, 90.0)
+        free = None
+        if isinstance(raw, dict):
+            free = self._free(raw, f"{where}.{name}", name)
+            arguments[name] = free.shown()
+        elif kind == "pipe":
+            arguments["length"] = check.number(raw, f"{where}.length", positive=True)
         else:
+            arguments["angle"] = check.number(raw, f"{where}.angle")
+        if kind == "elbow":
             radius = table.get("radius", "long")
             if not isinstance(radius, str):
                 radius = check.number(radius, f"{where}.radius", positive=True)
             arguments["radius"] = radius
-            arguments["angle"] = check.number(table.get("angle", 90.0), f"{where}.angle")
+        if field_fit and free is None:
+            check.fail(f"{where}.field_fit", f"a field-fit part needs a free {name}")
         key = tuple(sorted((k, str(v)) for k, v in arguments.items()))
         if key not in self.by_parameters:
             try:
@@ -404,7 +417,45 @@ class _Made:
                 check.fail(where, str(error))
         part = self.by_parameters[key]
         parameters = {**part.parameters, "field_fit": field_fit}
-        return part.mesh, (dict(part.ports), {}, dict(part.surfaces)), parameters
+        shape = None if free is None else shape_of(part, [free], field_fit)
+        return part.mesh, (dict(part.ports), {}, dict(part.surfaces)), parameters, shape
+
+    def _free(self, table, where, name):
+        """The ``Parameter`` of a free length or angle table (``free = true``, ``min``,
+        ``max``, ``step``, ``start``; see ``FREE_DEFAULTS``), in the units inside."""
+        check = self.check
+        check.keys(table, {"free", "min", "max", "step", "start"}, where)
+        if table.get("free") is not True:
+            check.fail(
+                where,
+                "a table here is a free parameter (free = true, min, max, step); "
+                "a fixed one is a number",
+            )
+        lower, upper, low, high = FREE_DEFAULTS[name]
+        lower = check.number(table.get("min", lower), f"{where}.min")
+        upper = check.number(table.get("max", upper), f"{where}.max")
+        if not low < lower:
+            check.fail(f"{where}.min", f"the {name} must stay above {low}, got min = {lower}")
+        if not upper < high:
+            check.fail(f"{where}.max", f"the {name} must stay below {high}, got max = {upper}")
+        if not lower < upper:
+            check.fail(f"{where}.max", f"max must be above min ({lower}), got {upper}")
+        step = table.get("step")
+        if step is not None:
+            step = check.number(step, f"{where}.step", positive=True)
+        start = check.number(table.get("start", (lower + upper) / 2.0), f"{where}.start")
+        if not lower <= start <= upper:
+            check.fail(f"{where}.start", f"the start {start} lies outside min and max")
+        unit, inside = ("mm", float) if name == "length" else ("deg", math.radians)
+        return Parameter(
+            name,
+            inside(start),
+            unit,
+            True,
+            inside(lower),
+            inside(upper),
+            None if step is None else inside(step),
+        )
 
 
 def load_spec(path):
@@ -475,15 +526,17 @@ def _constraint(check, spec, entry, where):
         values = energy.check(values) if energy.check else values
     except Invalid as error:
         check.fail(f"{where}.{error.key}" if error.key else where, _named(str(error), raw))
-    sides = {}
+    sides, ends = {}, {}
     for key in energy.keys:
         if key.side is not None and key.name in values:
             part, values[key.name] = values[key.name]
+            if isinstance(part, End):
+                part, ends[key.side] = part.part, True
             sides[key.side] = WORLD if part is None else spec.index[part.name]
     parts = [s for s in sides.values() if s != WORLD]
     if len(parts) == 2 and parts[0] == parts[1]:
         check.fail(where, f"both sides are on part {spec.parts[parts[0]].name!r}")
-    return Constraint(kind, raw, where, float(weight), hard, values=values, sides=sides)
+    return Constraint(kind, raw, where, float(weight), hard, values=values, sides=sides, ends=ends)
 
 
 def _named(message, raw):
@@ -535,6 +588,21 @@ def _part_reference(check, spec, reference, where):
     return spec.parts[index]
 
 
+class End(NamedTuple):
+    """A part's end frame as the side of a constraint (``Constraint.ends``)."""
+
+    part: Part
+
+
+def _rigid(check, part, where):
+    if part.shape is not None:
+        check.fail(
+            where,
+            f"part {part.name!r} has a free {part.shape.names[0]}: its mesh is made from the "
+            "solved value and cannot carry a constraint; use its ports",
+        )
+
+
 def _resolve(check, spec, key, value, where):
     """The value of one key by its kind; feature kinds give ``(part, value)``."""
     kind = key.kind
@@ -548,11 +616,17 @@ def _resolve(check, spec, key, value, where):
         return check.vector(value, where)
     if kind in ("samples", "solid"):
         part = _part_reference(check, spec, value, where)
+        _rigid(check, part, where)
         return part, (part.implicit if kind == "solid" else part)
     if kind == "direction" and isinstance(value, list):
         direction = check.vector(value, where, nonzero=True)
         return None, direction / np.linalg.norm(direction)
     part, name = _split(check, spec, value, where)
+    if part.shape is not None and name in part.shape.ends:
+        port = part.shape.ends[name]
+        return End(part), {"point": port.origin, "direction": port.axis}.get(kind, port)
+    if kind == "surface" and name == "mesh":
+        _rigid(check, part, where)
     if kind == "point":
         found = part.points.get(name)
         if found is None and name in part.ports:

@@ -142,11 +142,26 @@ def test_a_run_of_made_parts_writes_its_cut_list_and_bill_of_materials(tmp_path)
     ("old", "new", "where"),
     [
         ('size = "2"\nlength = 300.0', 'size = "7"\nlength = 300.0', "parts.base"),
+        ("length = 300.0", "length = { min = 10.0, max = 900.0 }", "parts.base.length"),
         (
             "length = 300.0",
-            "length = { free = true, min = 10.0, max = 900.0 }",
-            "parts.base.length",
+            "length = { free = true, min = 900.0, max = 10.0 }",
+            "parts.base.length.max",
         ),
+        ("length = 300.0", "length = { free = true, min = -1.0 }", "parts.base.length.min"),
+        ("length = 300.0", "length = { free = true, step = 0 }", "parts.base.length.step"),
+        ("length = 300.0", "length = { free = true, wide = 1 }", "parts.base.length.wide"),
+        (
+            "length = 300.0",
+            "length = { free = true, min = 10.0, max = 20.0, start = 30.0 }",
+            "parts.base.length.start",
+        ),
+        (
+            'kind = "elbow"',
+            'kind = "elbow"\nangle = { free = true, max = 180.0 }',
+            "parts.bend.angle.max",
+        ),
+        ('kind = "elbow"', 'kind = "elbow"\nfield_fit = true', "parts.bend.field_fit"),
         ('kind = "elbow"', 'kind = "elbow"\nlength = 5.0', "parts.bend.length"),
         ('kind = "elbow"', 'kind = "tee"', "parts.bend.kind"),
         ("length = 300.0", "length = -3.0", "parts.base.length"),
