@@ -340,7 +340,9 @@ def _readable(basis, rank):
 def part_freedoms(problem, state, probes, scale, spanned=False):
     """``Freedoms`` of the free parts from null-space probes ``(n, k)`` in scaled unknowns.
 
-    ``spanned``: the probes span the whole null space (at most ``MAX_PROBES`` freedoms).
+    ``spanned``: the probes are orthonormal columns that span the null space (at most
+    ``MAX_PROBES`` freedoms), less the freedoms that change parameters
+    (``parameter_freedoms``).
     Each freedom is counted once, at the first part that it moves in the order of the
     parts' distance from the world (fixed parts and world targets) through the
     constraints: a part's freedoms are the motions left to it while the parts nearer the
@@ -352,8 +354,6 @@ def part_freedoms(problem, state, probes, scale, spanned=False):
     """
     names = [problem.names[i] for i in problem.free_parts]
     count = len(names)
-    if spanned:
-        probes = _orthonormal(probes)
     blocks = probes[: problem.pose_size].reshape(count, POSE_SIZE, probes.shape[1])
     if spanned:
         blocks = _first_moved(blocks, np.argsort(world_depth(problem), kind="stable"))

@@ -29,9 +29,14 @@ def port_frame(port):
     return frame
 
 
-def mated_pose(world_from_a, port_a, port_b):
-    """``world_from_part`` of ``b`` that mates ``port_b`` to ``port_a`` with zero twist."""
-    return world_from_a @ port_frame(port_a) @ FLIP @ np.linalg.inv(port_frame(port_b))
+def mated_pose(world_from_a, port_a, port_b, twist=0.0, gap=0.0):
+    """``world_from_part`` of ``b`` that mates ``port_b`` to ``port_a``: ``twist`` (radians)
+    and ``gap`` as the ``mate`` constraint reads them (``energies.terms.Mate``)."""
+    turn = np.eye(4)
+    c, s = np.cos(twist), np.sin(twist)
+    turn[:2, :2] = [[c, -s], [s, c]]
+    turn[2, 3] = gap
+    return world_from_a @ port_frame(port_a) @ turn @ FLIP @ np.linalg.inv(port_frame(port_b))
 
 
 @functools.cache

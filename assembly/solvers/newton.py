@@ -7,8 +7,11 @@ the step when the energy falls. The damping follows the residual,
 ``rho`` of actual to predicted reduction: times 4 when ``rho < 1/4``, a quarter when
 ``rho > 3/4``, never below ``min_damping``. Damping that vanishes with the residual
 keeps quadratic convergence where the Jacobian is singular at the solution (free spins,
-singular loops) and on chains whose stiffness spans many orders of magnitude, while
-exact symmetries get no roundoff-sized steps amplified by a tiny damping.
+singular loops, lengths that trade against each other) and on chains whose stiffness
+spans many orders of magnitude, while exact symmetries get no roundoff-sized steps
+amplified by a tiny damping. A step that predicts no decrease ends the run only where
+the damping is at least ``RESOLVED_DAMPING``: below it a singular system's step may be
+round-off noise along the free directions, and the damping is raised to it first.
 
 The scaling ``D`` is floored, in scaled units (part sizes and radians), at a hundredth
 of the stiffest entry of the same part's block. Unfloored, a freedom that the terms
@@ -33,6 +36,7 @@ from assembly.solvers.base import Stop
 from assembly.solvers.result import Termination
 
 BLOCK_FLOOR = 1e-2  # of the stiffest scaled diagonal entry of the same block
+RESOLVED_DAMPING = 1e-10  # damping below which a singular system's step may be noise
 
 
 class LevenbergMarquardt:
@@ -84,7 +88,9 @@ class LevenbergMarquardt:
                 candidate.step = float(np.linalg.norm(delta / problem.variable_scale()))
                 return candidate
             if predicted <= 1e-30 * max(iterate.energy, 1e-300):
-                break
+                if lam >= RESOLVED_DAMPING:
+                    break  # a well-posed step that predicts no decrease: a minimum
+                mu = max(mu, RESOLVED_DAMPING / max(relative, 1e-300))
             mu *= 4.0
         raise Stop(Termination.SMALL_STEP, "no damped Gauss-Newton step lowers the energy")
 
