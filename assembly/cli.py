@@ -385,7 +385,19 @@ def parameter_lines(parameters):
     return lines
 
 
-def command_run(args, render_default=False, animate_default=False):
+def captions(report):
+    """Pictures' labels: every part's name, and for the parts of a kind their cut."""
+    out = {}
+    for row in report.get("parameters", {}).get("cutlist", []):
+        if row["kind"] == "pipe":
+            fit = ", field fit" if row["field_fit"] else ""
+            out[row["part"]] = f"{row['part']}: {row['cut_length']:.1f} mm{fit}"
+        else:
+            out[row["part"]] = f"{row['part']}: {row['angle']:.2f} deg"
+    return out or True
+
+
+def command_run(args, render_default=False, animate_default=False, labels_default=False):
     stages = Stages()
     spec, problem, placement, method = prepare(args.spec, args.method, args.snap, stages)
     tolerance = float(spec.solver.get("tolerance", 1e-10))
@@ -421,7 +433,7 @@ def command_run(args, render_default=False, animate_default=False):
             out / "assembly.png",
             title=spec.name,
             view=args.view,
-            labels=args.labels,
+            labels=captions(report) if args.labels or labels_default else False,
         )
     if args.animate or animate_default:
         from assembly import viz
@@ -543,7 +555,8 @@ def _view_run(folder, report, args):
         if name in scene.graph.nodes
     ]
     pose_of = {p.name: np.asarray(poses[p.name]) for p in parts}
-    return viz.view(parts, pose_of, folder / "view.png", view=args.view, labels=args.labels)
+    labels = captions(report) if args.labels else False
+    return viz.view(parts, pose_of, folder / "view.png", view=args.view, labels=labels)
 
 
 def _view_fit(folder, report, args):
@@ -791,13 +804,21 @@ def command_spacetime(args):
     return 0 if status == "converged" else 1
 
 
+DEMOS = {"loop": "demo.toml", "closure": "closure.toml"}
+
+
 def command_demo(args):
-    args.spec = MESHES / "demo.toml"
+    """The shipped demos: ``loop`` (the pipe loop, rendered and animated) and ``closure``
+    (a rolling offset cut to length, rendered with its cut lengths)."""
+    args.spec = MESHES / DEMOS[args.demo]
     for name in ("method", "snap"):
         setattr(args, name, None)
     args.json = args.render = args.animate = False
     shown = not args.no_render
-    return command_run(args, render_default=shown, animate_default=shown)
+    closure = args.demo == "closure"
+    return command_run(
+        args, render_default=shown, animate_default=shown and not closure, labels_default=closure
+    )
 
 
 def _pictures(command):
@@ -855,7 +876,14 @@ def parser():
     view = sub.add_parser("view", help="show an output folder (a PNG without a display)")
     view.add_argument("folder", type=Path)
     _pictures(view)
-    demo = sub.add_parser("demo", help="solve and render the shipped pipe assembly")
+    demo = sub.add_parser("demo", help="solve and render a shipped assembly")
+    demo.add_argument(
+        "demo",
+        nargs="?",
+        default="loop",
+        choices=DEMOS,
+        help="loop: the pipe loop (default); closure: a rolling offset cut to length",
+    )
     demo.add_argument("-o", "--output", default="out")
     demo.add_argument("--no-render", action="store_true", help="solve and write, draw nothing")
     _pictures(demo)

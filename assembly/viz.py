@@ -122,6 +122,9 @@ def _frame(plotter, bounds, view):
 def _add_parts(pv, plotter, parts, poses, show_ports=True, labels=False):
     """Add one actor per part (and port arrows); returns ``{name: [actors]}``.
 
+    ``labels``: name every part at its centre; a dict ``{part: text}`` gives the text
+    of the parts it holds (the others show their names).
+
     A part ``TRANSLUCENT_SIZE`` times the median part's size or more (a plate, a
     frame) is drawn see-through, so that it hides none of the smaller parts.
     """
@@ -157,9 +160,10 @@ def _add_parts(pv, plotter, parts, poses, show_ports=True, labels=False):
             (np.asarray(poses[part.name]) @ np.append(part.mesh.bounds.mean(axis=0), 1.0))[:3]
             for part in parts
         ]
+        captions = labels if isinstance(labels, dict) else {}
         plotter.add_point_labels(
             np.array(centres),
-            [part.name for part in parts],
+            [captions.get(part.name, part.name) for part in parts],
             font_size=11,
             point_size=1,
             shape_opacity=0.6,

@@ -247,7 +247,26 @@ def parts():
             "surfaces": {"base": {"plane": {"point": [0, 0, 0], "normal": [0, 0, -1]}}},
         },
     )
+    out.update(equipment())
     return out
+
+
+PUMP = (500.0, 400.0, 400.0)  # the closure demo's pump: a casing, extents in mm
+VESSEL = {"radius": 350.0, "height": 1000.0}  # and its vessel: a capsule standing on z
+
+
+def equipment():
+    """The closure demo's equipment: a pump casing whose nozzle faces +x at the origin,
+    and a vessel whose nozzle faces -x at the origin (the stubs stand 150 mm out)."""
+    pump = trimesh.creation.box(extents=PUMP)
+    pump.apply_translation([-150.0 - PUMP[0] / 2, 0.0, 0.0])
+    radius, height = VESSEL["radius"], VESSEL["height"]
+    vessel = trimesh.creation.capsule(height=height, radius=radius, count=[32, 32])
+    vessel.apply_translation([150.0 + radius, 0.0, 0.0])
+    return {
+        "pump": (pump, {"points": {"nozzle": [-150.0, 0.0, 0.0]}}),
+        "vessel": (vessel, {"points": {"nozzle": [150.0, 0.0, 0.0]}}),
+    }
 
 
 def _number(x):

@@ -226,3 +226,31 @@ def test_a_field_fit_straight_takes_up_what_rounding_leaves(tmp_path):
     assert rows["spool_2"]["field_fit"] == "True"
     assert max(c["residual"] for c in report["constraints"]) <= 1e-9
     assert report["parameters"]["misfit"] <= 1e-9 and report["parameters"]["free_to_close"] is None
+
+
+def test_the_closure_demo_cuts_its_travel_to_the_millimetre_in_under_a_second(tmp_path):
+    status, output, err = assemble("demo", "closure", "-o", tmp_path / "out", "--no-render")
+    assert status == 0, output + err
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["status"] == "converged" and report["seconds"] <= 1.0
+    values = solved(report)
+    assert values["travel.length"]["rounded"] and values["travel.length"]["cut"] % 1.0 == 0.0
+    assert not values["spool_3.length"]["rounded"]  # the field fit
+    assert values["bend_1.angle"]["cut"] == pytest.approx(values["bend_2.angle"]["cut"], abs=1e-8)
+    assert max(c["residual"] for c in report["constraints"]) <= 1e-9
+    assert "cut list:" in output and "travel: pipe NPS 4 sch 40, cut" in output
+    for name in ("cutlist.csv", "bom.csv", "pipeline.pcf", "assembly.glb"):
+        assert (tmp_path / "out" / name).is_file()
+
+
+def test_the_closure_demo_script_writes_the_shipped_spec(tmp_path):
+    import importlib.util
+
+    from .cli_helpers import ROOT
+
+    spec = importlib.util.spec_from_file_location(
+        "make_closure_demo", ROOT / "scripts" / "make_closure_demo.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.spec_text() == (ROOT / "meshes" / "closure.toml").read_text()
