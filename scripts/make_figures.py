@@ -3,7 +3,8 @@
     python scripts/make_figures.py
 
 ``demo.png`` and ``demo_path.png`` (the first, an early and the last frame of
-``assembly.gif``) from ``assemble demo``; ``fit.png`` from ``assemble fit`` of the scan
+``assembly.gif``) from ``assemble demo``; ``closure.png`` from ``assemble demo
+closure``; ``fit.png`` from ``assemble fit`` of the scan
 that ``scripts/make_fit_example.py`` makes (seed 0); ``spacetime.png`` and ``forces.png``
 from ``assemble spacetime meshes/flight_obstacles.toml --render``. (``rosenbrock.png``
 comes from ``scripts/rosenbrock.py``.)
@@ -53,11 +54,13 @@ def main():
         )
         assemble("fit", "fandisk_scan.ply", REAL / "fandisk.obj", "--render", cwd=work)
         shutil.copy(work / "out" / "fit.png", DOCS / "fit.png")
+        assemble("demo", "closure", "-o", work / "closure", cwd=work)
+        shutil.copy(work / "closure" / "assembly.png", DOCS / "closure.png")
         flight = ROOT / "meshes" / "flight_obstacles.toml"
         assemble("spacetime", flight, "-o", work / "flight", "--render", cwd=work)
         shutil.copy(work / "flight" / "trajectory.png", DOCS / "spacetime.png")
         shutil.copy(work / "flight" / "forces.png", DOCS / "forces.png")
-    print(f"wrote {DOCS}/demo.png, demo_path.png, fit.png, spacetime.png, forces.png")
+    print(f"wrote {DOCS}/demo.png, demo_path.png, closure.png, fit.png, spacetime.png, forces.png")
 
 
 if __name__ == "__main__":

@@ -174,8 +174,8 @@ class NloptSolver:
 
         def objective(x, grad):
             iterate, chart = at(x)
-            if grad.size:
-                grad[:] = chart.T @ iterate.gradient
+            if grad.size:  # nlopt keeps its own bounds: the gradient unprojected
+                grad[:] = chart.T @ (2.0 * (iterate.jacobian.T @ iterate.residual))
             if stop["reason"] is None:
                 consider(iterate, x)
                 if stop["reason"] is not None:
