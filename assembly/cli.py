@@ -185,6 +185,7 @@ def parameter_report(rounding, rows):
         "solved": solved,
         "misfit": rounding.misfit,
         "free_to_close": rounding.free_to_close,
+        "closes": rounding.closes,
         "cutlist": rows,
         "bom": bill_of_materials(rows),
     }
@@ -198,7 +199,7 @@ def parameter_status(report, tolerance):
     unsatisfied = not all(c["satisfied"] for c in report["constraints"])
     if not unsatisfied:
         return report["status"]
-    if parameters["misfit"] is not None:
+    if parameters["misfit"] is not None and parameters["misfit"] > residual_limit(tolerance):
         return "rounding_misfit"
     if any(entry["bound"] for entry in parameters["solved"]):
         return "at_bound"
@@ -363,10 +364,16 @@ def parameter_lines(parameters):
                 f"{entry['parameter']} is at its {entry['bound']}, "
                 f"{entry['bound_value']:g} {entry['unit']}"
             )
-    if parameters["misfit"] is not None:
-        lines.append(f"rounding to the steps leaves a misfit of {parameters['misfit']:.3g}")
+    misfit = parameters["misfit"]
+    if misfit is not None:
+        lines.append(f"rounding to the steps leaves a misfit of {misfit:.3g}")
     if parameters["free_to_close"]:
-        lines.append(f"free {parameters['free_to_close']} (or mark its part field_fit) to close it")
+        lines.append(
+            f"drop the step of {parameters['free_to_close']} (or mark its part field_fit) "
+            "to close it"
+        )
+    elif misfit is not None and parameters["closes"] is False:
+        lines.append("no one rounded parameter left unrounded closes it")
     rows = parameters["cutlist"]
     lines.append("cut list:")
     for row in rows[:LISTED]:

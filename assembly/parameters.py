@@ -46,7 +46,7 @@ class Parameter:
         choices = np.array([down, down + self.step])
         inside = choices[(choices >= self.lower - 1e-12) & (choices <= self.upper + 1e-12)]
         if inside.size == 0:
-            return float(np.clip(value, self.lower, self.upper))
+            raise ValueError(f"no multiple of the step of {self.name} lies within its bounds")
         return float(inside[np.argmin(np.abs(inside - value))])
 
 
@@ -84,11 +84,3 @@ class Shape:
                 replace(p, value=float(v)) for p, v in zip(self.parameters, values, strict=True)
             ),
         )
-
-    def part_from_end(self, values=None):
-        """``part_from_end (4, 4)`` at ``values`` (the shape's own by default)."""
-        values = self.values if values is None else np.asarray(values, dtype=float)
-        rotation, translation, _ = self.placement(values[None], self.constants[None])
-        out = np.eye(4)
-        out[:3, :3], out[:3, 3] = rotation[0], translation[0]
-        return out

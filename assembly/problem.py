@@ -168,7 +168,9 @@ class Problem:
     def with_parameters(self, values, fixed):
         """The same problem with the parameters ``fixed (Q,) bool`` held at ``values
         (Q,)``, and the others free as before. The bindings are shared: the new problem
-        must not be added to. A state of either problem is a state of the other."""
+        must not be added to. A state of either problem has the shapes of the other's,
+        but a state carries its own parameter values: start from ``initial_state()``
+        or give the fixed ones their values."""
         other = copy.copy(self)
         other._frames_cache = None
         other._parameter_start = np.where(fixed, values, self._parameter_start)
@@ -258,7 +260,7 @@ class Problem:
         uv = state.uv + delta[self.pose_size : self.parameter_offset].reshape(-1, UV_SIZE)
         parameters = state.parameters.copy()
         free = self.parameter_free
-        parameters[free] = np.clip(
+        parameters[free] = _clipped(
             parameters[free] + delta[self.parameter_offset :], self.lower[free], self.upper[free]
         )
         return State(rotations, translations, uv, parameters)
@@ -285,7 +287,7 @@ class Problem:
         free = np.flatnonzero(self.parameter_free)
         columns = self.parameter_column[free]
         q = state.parameters[free]
-        rows, values, cols, signs = [], [], [], []
+        values, cols, signs = [], [], []
         for bound, sign in ((self.lower[free], 1.0), (self.upper[free], -1.0)):
             finite = np.isfinite(bound)
             values.append(sign * (q[finite] - bound[finite]))
@@ -568,6 +570,16 @@ class Problem:
                 c = np.minimum(c, 0.0)
             out.append(np.linalg.norm(c, axis=1))
         return out
+
+
+def _clipped(values, lower, upper):
+    """``values`` within ``[lower, upper]``, those within round-off of a bound on it: a
+    step of ``bound - q`` added to ``q`` may land an ulp off the bound."""
+    values = np.clip(values, lower, upper)
+    for bound in (lower, upper):
+        near = np.abs(values - bound) <= 1e-12 * np.maximum(1.0, np.abs(bound))
+        values = np.where(near, bound, values)
+    return values
 
 
 def poses_from_matrices(world_from_part):

@@ -6,7 +6,7 @@ multiple of its step within its bounds and fixed there, and the assembly is solv
 again from the continuous solution, the field-fit parts taking up the remainder. The
 misfit is the largest constraint residual that the rounded solve leaves; where it is
 above the limit, each rounded parameter is freed alone in turn, and the one whose
-freeing leaves the least misfit is named.
+freeing leaves the least misfit is named where that misfit is within the limit.
 """
 
 from dataclasses import dataclass, replace
@@ -23,10 +23,11 @@ class Rounding:
 
     ``problem`` and ``result`` are those of the last solve (the rounded parameters fixed
     in it); ``original`` the problem as given and ``continuous`` its result with every
-    free parameter continuous; ``rounded``
-    the indices of the parameters rounded; ``misfit`` the largest constraint residual
+    free parameter continuous; ``rounded`` the indices of the parameters rounded;
+    ``misfit`` the largest constraint residual
     after rounding (``None`` where nothing was rounded); ``free_to_close`` the name of
-    the rounded parameter to free where the misfit is above the limit.
+    the rounded parameter whose freeing alone closes a misfit above the limit (``None``
+    where none does, or none is needed).
     """
 
     problem: object
@@ -36,6 +37,15 @@ class Rounding:
     rounded: list
     misfit: float | None = None
     free_to_close: str | None = None
+    searched: bool = False  # the misfit was above the limit and the search ran
+
+    @property
+    def closes(self):
+        """Whether freeing one rounded parameter closes the misfit: ``None`` where no
+        misfit is above the limit."""
+        if self.free_to_close is not None:
+            return True
+        return False if self.searched else None
 
 
 def largest_residual(result):
@@ -55,8 +65,9 @@ def rounded_parameters(problem):
 def solve_rounded(problem, method, limit, **options):
     """Solve continuous, round, fix and solve again (see the module); a ``Rounding``.
 
-    The result's counts (iterations, evaluations, seconds) and history are those of
-    all the solves together. ``limit`` is the residual under which a constraint holds.
+    The result's counts (iterations, evaluations, seconds) are those of all the solves
+    together, its history that of the continuous and the rounded solve. ``limit`` is
+    the residual under which a constraint holds.
     """
     continuous = solve(problem, method, **options)
     targets = rounded_parameters(problem)
@@ -71,16 +82,17 @@ def solve_rounded(problem, method, limit, **options):
     final = solve(rounded_problem, method, state=start, **options)
     solves = [continuous, final]
     misfit = largest_residual(final)
-    free_to_close = None
+    free_to_close, trials = None, []
     if misfit > limit:
-        trials = []
         for k in targets:
             alone = fixed.copy()
             alone[k] = False
             trial = solve(problem.with_parameters(values, alone), method, state=start, **options)
             solves.append(trial)
             trials.append((largest_residual(trial), k))
-        free_to_close = problem.parameter_name(min(trials)[1])
+        least, best = min(trials)
+        if least <= limit:
+            free_to_close = problem.parameter_name(best)
     result = replace(
         final,
         initial_energy=continuous.initial_energy,
@@ -89,7 +101,9 @@ def solve_rounded(problem, method, limit, **options):
         seconds=sum(s.seconds for s in solves),
         history=continuous.history + final.history,
     )
-    return Rounding(rounded_problem, result, problem, continuous, targets, misfit, free_to_close)
+    return Rounding(
+        rounded_problem, result, problem, continuous, targets, misfit, free_to_close, bool(trials)
+    )
 
 
 def solved_parts(problem, state, continuous):

@@ -443,6 +443,8 @@ class _Made:
         step = table.get("step")
         if step is not None:
             step = check.number(step, f"{where}.step", positive=True)
+            if math.floor(upper / step) * step < lower:
+                check.fail(f"{where}.step", f"no multiple of {step} lies between min and max")
         start = check.number(table.get("start", (lower + upper) / 2.0), f"{where}.start")
         if not lower <= start <= upper:
             check.fail(f"{where}.start", f"the start {start} lies outside min and max")
@@ -622,7 +624,7 @@ def _resolve(check, spec, key, value, where):
         direction = check.vector(value, where, nonzero=True)
         return None, direction / np.linalg.norm(direction)
     part, name = _split(check, spec, value, where)
-    if part.shape is not None and name in part.shape.ends:
+    if part.shape is not None and name in part.shape.ends and kind != "surface":
         port = part.shape.ends[name]
         return End(part), {"point": port.origin, "direction": port.axis}.get(kind, port)
     if kind == "surface" and name == "mesh":

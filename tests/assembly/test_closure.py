@@ -134,8 +134,19 @@ def test_a_closure_solves_the_lengths_of_the_hand_computation(tmp_path):
     # both cut lengths rounded up 0.4 mm: the closure cannot take that up anywhere
     assert report["status"] == "rounding_misfit" and status == 1, output
     assert report["parameters"]["misfit"] > 1e-6
-    assert report["parameters"]["free_to_close"] in ("run.length", "riser.length")
-    assert "misfit" in output and f"free {report['parameters']['free_to_close']}" in output
+    # freeing either one alone leaves the other's 0.4 mm: none closes it
+    assert report["parameters"]["free_to_close"] is None
+    assert report["parameters"]["closes"] is False
+    assert "misfit" in output and "no one rounded parameter left unrounded closes it" in output
+
+
+def test_the_rounded_length_that_closes_a_misfit_is_named(tmp_path):
+    nozzles, pieces, poses, mates = l_closure(3000.0, 1200.0)
+    pieces[2] = ("riser", ['kind = "pipe"', "length = { free = true, min = 50.0, max = 6000.0 }"])
+    status, output, report, rows = run(tmp_path, spec_text(nozzles, pieces, poses, mates))
+    assert status == 1 and report["status"] == "rounding_misfit", output
+    assert report["parameters"]["free_to_close"] == "run.length"
+    assert "drop the step of run.length (or mark its part field_fit) to close it" in output
 
 
 def test_nozzles_closer_than_the_takeouts_end_at_the_bound_named(tmp_path):
@@ -254,3 +265,25 @@ def test_the_closure_demo_script_writes_the_shipped_spec(tmp_path):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     assert module.spec_text() == (ROOT / "meshes" / "closure.toml").read_text()
+
+
+@pytest.mark.parametrize(
+    ("entry", "where", "what"),
+    [
+        ('type = "point_on_surface"\npoint = "nozzle_a.outlet"\nsurface = "run.outlet"',
+         "constraints[4].surface", "has no surface 'outlet'"),
+        ('type = "surface_contact"\na = "run.outlet"\nb = "nozzle_b.outer"',
+         "constraints[4].a", "has no surface 'outlet'"),
+        ('type = "no_penetration"\na = "run"\nb = "nozzle_b"',
+         "constraints[4].a", "has a free length"),
+        ('type = "point_on_surface"\npoint = "nozzle_a.outlet"\nsurface = "run.mesh"',
+         "constraints[4].surface", "has a free length"),
+    ],
+)  # fmt: skip
+def test_a_part_with_a_free_length_is_bound_through_its_ports_only(tmp_path, entry, where, what):
+    nozzles, pieces, poses, mates = l_closure(3000.0, 1200.0)
+    spec = tmp_path / "closure.toml"
+    spec.write_text(spec_text(nozzles, pieces, poses, mates) + f"[[constraints]]\n{entry}\n")
+    status, out, err = assemble("check", spec)
+    assert status == 2 and err.count("\n") == 1 and f": {where}: " in err and what in err, err
+    assert out == ""

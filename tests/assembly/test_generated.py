@@ -162,6 +162,11 @@ def test_a_run_of_made_parts_writes_its_cut_list_and_bill_of_materials(tmp_path)
             "parts.bend.angle.max",
         ),
         ('kind = "elbow"', 'kind = "elbow"\nfield_fit = true', "parts.bend.field_fit"),
+        (
+            "length = 300.0",
+            "length = { free = true, min = 50.3, max = 50.7, step = 1.0 }",
+            "parts.base.length.step",
+        ),
         ('kind = "elbow"', 'kind = "elbow"\nlength = 5.0', "parts.bend.length"),
         ('kind = "elbow"', 'kind = "tee"', "parts.bend.kind"),
         ("length = 300.0", "length = -3.0", "parts.base.length"),

@@ -145,6 +145,18 @@ def test_rounding_takes_the_nearest_step_inside_the_bounds():
     assert length.rounded(55.4) == 55.0
     assert length.rounded(55.6) == 56.0
     assert length.rounded(60.15) == 60.0  # 61 lies above the bound
-    assert length.rounded(50.2) == 51.0 or length.rounded(50.2) == 50.0
+    assert length.rounded(50.2) == 50.0
+    with pytest.raises(ValueError, match="no multiple"):
+        Parameter("length", 0.0, "mm", True, 50.3, 50.7, 1.0).rounded(50.5)
     angle = Parameter("angle", 0.0, "deg", True, np.radians(1), np.radians(179), np.radians(1))
     assert angle.shown(angle.rounded(np.radians(44.6))) == pytest.approx(45.0)
+
+
+def test_a_value_an_ulp_off_its_bound_is_on_it():
+    rng = np.random.default_rng(5)
+    part = shaped_part("elbow", "elbow", rng, fixed=True, angle=60.0)
+    problem = Problem([part])
+    lower = problem.lower[0]
+    state = problem.initial_state()
+    moved = problem.retract(state, np.array([lower - state.parameters[0]]))
+    assert moved.parameters[0] == lower and problem.active_bounds(moved) == [(0, "min")]
