@@ -811,6 +811,92 @@ def command_spacetime(args):
     return 0 if status == "converged" else 1
 
 
+def command_motion(args):
+    """Solve a spec, then fly its free parts into their places (``assembly.motion``)."""
+    from assembly import viz
+    from assembly.motion.files import motion_csv, motion_glb, motion_report
+    from assembly.motion.plan import plan
+
+    if not args.explode > 0:
+        raise SpecError(args.spec, "--explode", f"expected a positive number, got {args.explode}")
+    stages = Stages()
+    began = time.perf_counter()
+    spec, problem, placement, method = prepare(args.spec, None, None, stages)
+    tolerance = float(spec.solver.get("tolerance", 1e-10))
+    with stages(f"solved ({method})"):
+        rounding = solve_rounded(problem, method, residual_limit(tolerance), tolerance=tolerance)
+    problem, state = rounding.problem, rounding.result.state
+    parts = spec.parts
+    if problem.parameters:
+        parts = solved_parts(problem, state, rounding.continuous.state)
+    poses = problem.poses(state)
+    layout = (
+        dict(zip(problem.names, spec.world_from_part, strict=True)) if args.from_layout else None
+    )
+    with stages("planned the motion"):
+        motion = plan(parts, poses, problem.fixed, explode=args.explode, layout=layout)
+    report = motion_report(motion, time.perf_counter() - began)
+    report["name"] = spec.name
+    out = output_folder(args.output)
+    write_atomic(out / "report.json", report_json(report))
+    write_atomic(out / "motion.csv", motion_csv(motion))
+    write_atomic(out / "motion.glb", motion_glb(parts, poses, motion))
+    if not args.no_render and motion.flights:
+        frames = min(6 * len(motion.flights) + 12, 240)
+        viz.animate(
+            parts,
+            motion_path(parts, poses, motion),
+            out / "motion.gif",
+            frames=frames,
+            title=spec.name,
+            progress=frames_progress(out / "motion.gif"),
+        )
+    print(motion_summary(report))
+    print(f"wrote {out}/")
+    return 0 if report["status"] == "converged" else 1
+
+
+def motion_path(parts, poses, motion):
+    """The whole motion as a list of ``{name: pose}``, one entry per sample of each flight."""
+    current = {part.name: np.asarray(poses[part.name]) for part in parts}
+    for flight in motion.flights:
+        current[flight.part] = flight.start
+    out = []
+    for flight in motion.flights:
+        path = flight.solved.path
+        for rotation, translation in zip(path.rotations, path.translations, strict=True):
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = rotation, translation
+            current[flight.part] = pose
+            out.append(dict(current))
+    return out
+
+
+def motion_summary(report):
+    parts = report["parts"]
+    lines = [
+        f"{report['name']}: motion {report['status']}, {len(parts)} parts flown in "
+        f"{report['seconds']:.1f} s",
+    ]
+    if parts:
+        least = min(parts, key=lambda p: p["clearance"])
+        lines.append(
+            f"smallest clearance {least['clearance']:.3g} mm ({least['part']}); straight "
+            f"interpolation's {min(p['straight_clearance'] for p in parts):.3g} mm"
+        )
+    for entry in parts[:LISTED]:
+        direction = ", ".join(f"{v:.2g}" for v in entry["direction"])
+        lines.append(
+            f"  {entry['order'] + 1}. {entry['part']}: in along ({direction}), effort "
+            f"{entry['effort']:.3g} N^2 s, clearance {entry['clearance']:.3g} mm, {entry['status']}"
+        )
+    if len(parts) > LISTED:
+        lines.append(f"  and {len(parts) - LISTED} more (report.json lists them)")
+    if report["stuck"]:
+        lines.append("no way out for: " + ", ".join(report["stuck"]))
+    return "\n".join(lines)
+
+
 DEMOS = {"loop": "demo.toml", "closure": "closure.toml"}
 
 
@@ -880,6 +966,16 @@ def parser():
     spacetime.add_argument("spec", type=Path)
     _outputs(spacetime, "trajectory.png and forces.png", "trajectory.gif")
     spacetime.add_argument("--max-iterations", type=int, default=50, help="of the SQP (50)")
+    motion = sub.add_parser("motion", help="fly the parts of a spec into place")
+    motion.add_argument("spec", type=Path)
+    motion.add_argument("-o", "--output", default="out")
+    motion.add_argument(
+        "--explode", type=float, default=2.0, help="start distance, in part sizes (2)"
+    )
+    motion.add_argument(
+        "--from-layout", action="store_true", help="start from the spec's rough poses"
+    )
+    motion.add_argument("--no-render", action="store_true", help="write no motion.gif")
     view = sub.add_parser("view", help="show an output folder (a PNG without a display)")
     view.add_argument("folder", type=Path)
     _pictures(view)
@@ -894,7 +990,7 @@ def parser():
     demo.add_argument("-o", "--output", default="out")
     demo.add_argument("--no-render", action="store_true", help="solve and write, draw nothing")
     _pictures(demo)
-    for p in (run, check, fit, spacetime, view, demo):
+    for p in (run, check, fit, spacetime, motion, view, demo):
         # SUPPRESS: the subcommand's flag must not overwrite the one given before it
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     return top
@@ -915,6 +1011,7 @@ COMMANDS = {
     "check": command_check,
     "fit": command_fit,
     "spacetime": command_spacetime,
+    "motion": command_motion,
     "view": command_view,
     "demo": command_demo,
 }

@@ -55,8 +55,45 @@ def _padded(data, fill):
     return data + fill * (-len(data) % 4)
 
 
-def glb_bytes(parts, world_from_part):
-    """A GLB scene of parts ``(P,)`` at poses ``(P, 4, 4)``, one mesh per distinct mesh object."""
+def _track_accessors(tracks, views, accessors, chunks, offset):
+    """Append the keyframes of animation ``tracks`` to the buffer: per track its times,
+    translations and rotations; returns the glTF ``animations`` list and the offset."""
+    channels, samplers = [], []
+    for node, (times, translations, rotations) in tracks.items():
+        arrays = (
+            (np.asarray(times, dtype=np.float32), "SCALAR"),
+            (np.asarray(translations, dtype=np.float32), "VEC3"),
+            (np.asarray(rotations, dtype=np.float32), "VEC4"),
+        )
+        first = len(accessors)
+        for data, kind in arrays:
+            raw = _padded(data.tobytes(), b"\x00")
+            views.append({"buffer": 0, "byteOffset": offset, "byteLength": data.nbytes})
+            chunks.append(raw)
+            offset += len(raw)
+            accessor = {
+                "bufferView": len(views) - 1,
+                "componentType": FLOAT,
+                "count": len(data),
+                "type": kind,
+            }
+            if kind == "SCALAR":
+                accessor.update(min=[float(data.min())], max=[float(data.max())])
+            accessors.append(accessor)
+        for path, output in (("translation", first + 1), ("rotation", first + 2)):
+            channels.append({"sampler": len(samplers), "target": {"node": node, "path": path}})
+            samplers.append({"input": first, "output": output, "interpolation": "LINEAR"})
+    return [{"name": "motion", "channels": channels, "samplers": samplers}], offset
+
+
+def glb_bytes(parts, world_from_part, tracks=None):
+    """A GLB scene of parts ``(P,)`` at poses ``(P, 4, 4)``, one mesh per distinct mesh object.
+
+    ``tracks``: ``{part index: (times (k,), translations (k, 3), rotations (k, 4))}``, an
+    animation of those parts (rotations as quaternions, scalar last): their nodes take
+    the first keyframe as translation and rotation instead of a matrix, as glTF asks of
+    animated nodes, and one animation holds a translation and a rotation channel each.
+    """
     meshes, mesh_of = {}, []
     for part in parts:
         mesh_of.append(meshes.setdefault(id(part.mesh), (len(meshes), part.mesh))[0])
@@ -103,6 +140,13 @@ def glb_bytes(parts, world_from_part):
         {"name": part.name, "mesh": mesh, "matrix": matrix}
         for part, mesh, matrix in zip(parts, mesh_of, matrices.tolist(), strict=True)
     ]
+    animations = []
+    if tracks:
+        for node, (_, translations, rotations) in tracks.items():
+            del nodes[node]["matrix"]
+            nodes[node]["translation"] = [float(v) for v in translations[0]]
+            nodes[node]["rotation"] = [float(v) for v in rotations[0]]
+        animations, offset = _track_accessors(tracks, views, accessors, chunks, offset)
     document = {
         "asset": {"version": "2.0", "generator": "assembly-solver"},
         "scene": 0,
@@ -113,6 +157,8 @@ def glb_bytes(parts, world_from_part):
         "bufferViews": views,
         "buffers": [{"byteLength": offset}],
     }
+    if animations:
+        document["animations"] = animations
     text = _padded(json.dumps(document, separators=(",", ":")).encode("utf-8"), b" ")
     binary = b"".join(chunks)
     length = 12 + 8 + len(text) + 8 + len(binary)
@@ -144,6 +190,9 @@ WRITTEN = (
     "cutlist.csv",
     "bom.csv",
     "pipeline.pcf",
+    "motion.glb",
+    "motion.gif",
+    "motion.csv",
 )
 
 

@@ -33,10 +33,7 @@ def body_of(mesh, density=DENSITY, samples=SURFACE_SAMPLES, seed=0):
     properties = trimesh.triangles.mass_properties(
         solid.triangles, density=density, skip_inertia=False
     )
-    points, _ = trimesh.sample.sample_surface_even(mesh, samples, seed=seed)
-    if len(points) < samples:
-        extra, _ = trimesh.sample.sample_surface(mesh, samples - len(points), seed=seed)
-        points = np.concatenate([points, extra])
+    points, _ = trimesh.sample.sample_surface(mesh, samples, seed=seed)
     return Body(
         float(properties["mass"]),
         np.asarray(properties["center_mass"], dtype=float),
