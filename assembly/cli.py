@@ -226,6 +226,7 @@ def report_of(spec, problem, placement, result, tolerance):
         "message": result.message,
         "constraints": constraints,
         "snapped": [{"a": c.keys["a"], "b": c.keys["b"]} for c in spec.constraints if c.snapped],
+        "fixed": [name for name, fixed in zip(problem.names, problem.fixed, strict=True) if fixed],
     }
     report.update(left)
     report["unconnected"] = unconnected(problem)
@@ -821,22 +822,14 @@ def command_motion(args):
         raise SpecError(args.spec, "--explode", f"expected a positive number, got {args.explode}")
     stages = Stages()
     began = time.perf_counter()
-    spec, problem, placement, method = prepare(args.spec, None, None, stages)
-    tolerance = float(spec.solver.get("tolerance", 1e-10))
-    with stages(f"solved ({method})"):
-        rounding = solve_rounded(problem, method, residual_limit(tolerance), tolerance=tolerance)
-    problem, state = rounding.problem, rounding.result.state
-    parts = spec.parts
-    if problem.parameters:
-        parts = solved_parts(problem, state, rounding.continuous.state)
-    poses = problem.poses(state)
-    layout = (
-        dict(zip(problem.names, spec.world_from_part, strict=True)) if args.from_layout else None
-    )
+    if args.spec.is_dir():
+        name, parts, poses, fixed, layout = _solved_folder(args.spec, args.from_layout)
+    else:
+        name, parts, poses, fixed, layout = _solved_spec(args, stages)
     with stages("planned the motion"):
-        motion = plan(parts, poses, problem.fixed, explode=args.explode, layout=layout)
+        motion = plan(parts, poses, fixed, explode=args.explode, layout=layout)
     report = motion_report(motion, time.perf_counter() - began)
-    report["name"] = spec.name
+    report["name"] = name
     out = output_folder(args.output)
     write_atomic(out / "report.json", report_json(report))
     write_atomic(out / "motion.csv", motion_csv(motion))
@@ -848,12 +841,48 @@ def command_motion(args):
             motion_path(parts, poses, motion),
             out / "motion.gif",
             frames=frames,
-            title=spec.name,
+            title=name,
             progress=frames_progress(out / "motion.gif"),
         )
     print(motion_summary(report))
     print(f"wrote {out}/")
     return 0 if report["status"] == "converged" else 1
+
+
+def _solved_spec(args, stages):
+    """``(name, parts, poses, fixed, layout)`` of a spec solved as ``run`` solves it."""
+    spec, problem, _, method = prepare(args.spec, None, None, stages)
+    tolerance = float(spec.solver.get("tolerance", 1e-10))
+    with stages(f"solved ({method})"):
+        rounding = solve_rounded(problem, method, residual_limit(tolerance), tolerance=tolerance)
+    problem, state = rounding.problem, rounding.result.state
+    parts = spec.parts
+    if problem.parameters:
+        parts = solved_parts(problem, state, rounding.continuous.state)
+    layout = None
+    if args.from_layout:
+        layout = dict(zip(problem.names, spec.world_from_part, strict=True))
+    return spec.name, parts, problem.poses(state), problem.fixed, layout
+
+
+def _solved_folder(folder, from_layout):
+    """``(name, parts, poses, fixed, None)`` of the output folder of a run: its scene,
+    poses and the fixed parts its report names."""
+    import trimesh
+
+    from assembly.part import Part
+
+    if from_layout:
+        raise SpecError(folder, "--from-layout", "a run's folder holds no layout; give the spec")
+    report = json.loads(_needed(folder, "report.json").read_text())
+    if report.get("command") != "run" or "fixed" not in report:
+        raise SpecError(folder, "report.json", "not the report of a run")
+    poses = json.loads(_needed(folder, "poses.json").read_text())
+    scene = trimesh.load(_needed(folder, "assembly.glb"), force="scene")
+    parts = [Part(name, scene.geometry[scene.graph[name][1]]) for name in poses]
+    fixed = np.array([part.name in report["fixed"] for part in parts])
+    poses = {name: np.asarray(pose, dtype=float) for name, pose in poses.items()}
+    return report["name"], parts, poses, fixed, None
 
 
 def motion_path(parts, poses, motion):
@@ -967,7 +996,7 @@ def parser():
     _outputs(spacetime, "trajectory.png and forces.png", "trajectory.gif")
     spacetime.add_argument("--max-iterations", type=int, default=50, help="of the SQP (50)")
     motion = sub.add_parser("motion", help="fly the parts of a spec into place")
-    motion.add_argument("spec", type=Path)
+    motion.add_argument("spec", type=Path, help="a spec, or the output folder of a run")
     motion.add_argument("-o", "--output", default="out")
     motion.add_argument(
         "--explode", type=float, default=2.0, help="start distance, in part sizes (2)"

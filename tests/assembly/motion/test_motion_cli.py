@@ -8,6 +8,7 @@ import subprocess
 import numpy as np
 import pytest
 import trimesh
+from PIL import Image
 from scipy.spatial.transform import Rotation
 
 from assembly.motion.path import PathProblem
@@ -116,6 +117,17 @@ def test_a_peg_goes_into_its_bore_clear_of_the_walls(tmp_path):
     assert flight["straight_clearance"] < -5.0
 
 
+def test_motion_of_a_runs_folder_is_that_of_its_spec(tmp_path):
+    spec = peg_spec(tmp_path)
+    assemble("run", spec, "-o", tmp_path / "run")
+    status, output, report = motion(tmp_path / "run", tmp_path / "out")
+    assert status == 0 and [p["part"] for p in report["parts"]] == ["peg"], output
+    _, _, direct = motion(spec, tmp_path / "direct")
+    assert report["parts"][0]["effort"] == pytest.approx(direct["parts"][0]["effort"], rel=1e-3)
+    status, _, err = assemble("motion", tmp_path / "run", "--from-layout", "-o", tmp_path / "x")
+    assert status == 2 and "holds no layout" in err
+
+
 def test_a_key_under_a_lid_leaves_by_a_dog_leg_that_the_straight_line_cuts(tmp_path):
     status, output, report = motion(key_spec(tmp_path), tmp_path / "out")
     assert status == 0, output
@@ -154,7 +166,10 @@ def test_the_dynamics_recomputed_from_the_csv_give_the_reported_effort(tmp_path)
 
 
 def test_motion_glb_is_animated_and_passes_the_khronos_validator(tmp_path):
-    motion(peg_spec(tmp_path), tmp_path / "out")
+    status, out, err = assemble("motion", peg_spec(tmp_path), "-o", tmp_path / "out")
+    assert status == 0, out + err
+    with Image.open(tmp_path / "out" / "motion.gif") as gif:
+        assert gif.n_frames == 18  # six a flight and twelve more
     path = tmp_path / "out" / "motion.glb"
     scene = trimesh.load(path, force="scene")
     assert {"cup", "peg"} <= set(scene.graph.nodes)
