@@ -820,6 +820,8 @@ def command_motion(args):
 
     if not args.explode > 0:
         raise SpecError(args.spec, "--explode", f"expected a positive number, got {args.explode}")
+    if args.floor is not None and not np.isfinite(args.floor):
+        raise SpecError(args.spec, "--floor", f"expected a finite height, got {args.floor}")
     stages = Stages()
     began = time.perf_counter()
     if args.spec.is_dir():
@@ -827,7 +829,7 @@ def command_motion(args):
     else:
         name, parts, poses, fixed, layout = _solved_spec(args, stages)
     with stages("planned the motion"):
-        motion = plan(parts, poses, fixed, explode=args.explode, layout=layout)
+        motion = plan(parts, poses, fixed, explode=args.explode, layout=layout, floor=args.floor)
     report = motion_report(motion, time.perf_counter() - began)
     report["name"] = name
     out = output_folder(args.output)
@@ -1004,6 +1006,7 @@ def parser():
     motion.add_argument(
         "--from-layout", action="store_true", help="start from the spec's rough poses"
     )
+    motion.add_argument("--floor", type=float, help="a height (world z) every path keeps above")
     motion.add_argument("--no-render", action="store_true", help="write no motion.gif")
     view = sub.add_parser("view", help="show an output folder (a PNG without a display)")
     view.add_argument("folder", type=Path)

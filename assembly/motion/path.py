@@ -87,6 +87,7 @@ class PathProblem:
     duration : seconds; ``samples`` poses ``n >= 5``.
     obstacles : a ``MeshImplicit`` of the parts in place (world frame), or ``None``.
     margin : clearance to keep, mm.
+    floor : the height (world z, mm) that every surface sample keeps above, or ``None``.
 
     The unknowns are the free samples' pose increments, 6 a sample in time order; the
     forces and torques are eliminated, each the one its dynamics row gives from the
@@ -94,10 +95,11 @@ class PathProblem:
     (sqrt(h) f_i, sqrt(h) tau_i / L)``.
     """
 
-    def __init__(self, body, start, end, duration, samples, obstacles=None, margin=0.0):
+    def __init__(self, body, start, end, duration, samples, obstacles=None, margin=0.0, floor=None):
         if samples < 5:
             raise ValueError("a path needs at least 5 samples")
         self.body, self.obstacles, self.margin = body, obstacles, float(margin)
+        self.floor = None if floor is None else float(floor)
         if obstacles is not None:
             self.obstacle_bounds = (obstacles.vertices.min(axis=0), obstacles.vertices.max(axis=0))
         self.n = int(samples)
@@ -206,16 +208,44 @@ class PathProblem:
     # clearance
 
     def clearance(self, path, jacobian=False):
-        """Clearance rows ``(len(free) K,)``: the signed distance of each surface sample at
-        each unknown pose to the parts in place, less ``margin``; and their Jacobian."""
-        samples = self.body.samples
-        k = len(samples)
-        if self.obstacles is None:
+        """Clearance rows: the signed distance of each surface sample at each unknown pose
+        to the parts in place, less ``margin`` (``len(free) K`` rows), then its height
+        over the floor, less ``margin``, where there is one; and their Jacobian."""
+        r, t = path.rotations[self.free], path.translations[self.free]
+        offsets = np.einsum("fab,kb->fka", r, self.body.samples).reshape(-1, 3)
+        points = offsets + np.repeat(t, len(self.body.samples), axis=0)
+        values, blocks = [], []
+        if self.obstacles is not None:
+            value, gradient = self._obstacles(points)
+            values.append(value)
+            blocks.append(gradient)
+        if self.floor is not None:
+            values.append(points[:, 2] - self.floor - self.margin)
+            blocks.append(np.broadcast_to([0.0, 0.0, 1.0], points.shape))
+        if not values:
             empty = sp.csr_matrix((0, self.size))
             return np.zeros(0), (empty if jacobian else None)
-        r, t = path.rotations[self.free], path.translations[self.free]
-        offsets = np.einsum("fab,kb->fka", r, samples)
-        points = (offsets + t[:, None, :]).reshape(-1, 3)
+        value = np.concatenate(values)
+        if not jacobian:
+            return value, None
+        jacobian_points = point_jacobian(offsets)
+        rows = [np.einsum("pa,pab->pb", g, jacobian_points) for g in blocks]
+        columns = np.tile(np.repeat(self.pose_column[self.free], len(self.body.samples)), len(rows))
+        matrix = sp.csr_matrix(
+            (
+                np.concatenate(rows).ravel(),
+                (
+                    np.repeat(np.arange(value.size), 6),
+                    (columns[:, None] + np.arange(6)).ravel(),
+                ),
+            ),
+            shape=(value.size, self.size),
+        )
+        return value, matrix
+
+    def _obstacles(self, points):
+        """Distances ``(m,)`` of world points to the parts in place less ``margin``, and
+        their gradients ``(m, 3)``: constant beyond ``CUTOFF`` part lengths."""
         cutoff = CUTOFF * self.body.length
         value = np.full(len(points), cutoff)
         gradient = np.zeros((len(points), 3))
@@ -226,22 +256,7 @@ class PathProblem:
             close = found < cutoff
             value[np.flatnonzero(near)[close]] = found[close]
             gradient[np.flatnonzero(near)[close]] = direction[close]
-        value = value - self.margin
-        if not jacobian:
-            return value, None
-        blocks = np.einsum("pa,pab->pb", gradient, point_jacobian(offsets.reshape(-1, 3)))
-        columns = np.repeat(self.pose_column[self.free], k)
-        matrix = sp.csr_matrix(
-            (
-                blocks.ravel(),
-                (
-                    np.repeat(np.arange(len(points)), 6),
-                    (columns[:, None] + np.arange(6)).ravel(),
-                ),
-            ),
-            shape=(len(points), self.size),
-        )
-        return value, matrix
+        return value - self.margin, gradient
 
 
 def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6):

@@ -82,12 +82,13 @@ def fine_poses(path, refinement=FINE):
     return turn(times).as_matrix(), translations
 
 
-def smallest_clearance(body, obstacles, rotations, translations):
-    """The least signed distance of a body's surface samples at poses to the obstacles."""
-    if obstacles is None:
-        return float("inf")
+def smallest_clearance(body, obstacles, rotations, translations, floor=None):
+    """The least signed distance of a body's surface samples at poses to the obstacles,
+    and their least height over the floor where there is one."""
     points = np.einsum("mab,kb->mka", rotations, body.samples) + translations[:, None, :]
-    return float(obstacles.implicit(points.reshape(-1, 3))[0].min())
+    points = points.reshape(-1, 3)
+    least = float("inf") if obstacles is None else float(obstacles.implicit(points)[0].min())
+    return least if floor is None else min(least, float(points[:, 2].min() - floor))
 
 
 def _start(end, removal, reach, layout):
@@ -123,11 +124,22 @@ def _through(problem, corners):
     return problem.path(rotations, translations)
 
 
-def plan(parts, poses, fixed, explode=2.0, layout=None, duration=2.0, samples=31, margin=0.0):
+def plan(
+    parts,
+    poses,
+    fixed,
+    explode=2.0,
+    layout=None,
+    duration=2.0,
+    samples=31,
+    margin=0.0,
+    floor=None,
+):
     """The ``Motion`` of the free parts of an assembly into ``poses`` ``{name: (4, 4)}``.
 
     ``fixed (P,)`` bool marks the parts in place from the start; ``layout`` (``{name:
-    (4, 4)}`` or None) the rough poses to start from instead of exploded ones.
+    (4, 4)}`` or None) the rough poses to start from instead of exploded ones; ``floor``
+    a height (world z) that every path keeps above.
     """
     movable = [k for k in range(len(parts)) if not fixed[k]]
     bodies = {k: body_of(parts[k].mesh) for k in movable}
@@ -144,12 +156,12 @@ def plan(parts, poses, fixed, explode=2.0, layout=None, duration=2.0, samples=31
         )
         obstacles = union_implicit(in_place, poses)
         count = samples if not corners else 2 * samples - 1  # a bent way: twice as fine
-        problem = PathProblem(body, start, end, duration, count, obstacles, margin)
+        problem = PathProblem(body, start, end, duration, count, obstacles, margin, floor)
         straight = problem.straight()
         first = _through(problem, corners) if corners else straight
         solved = solve_path(problem, first)
-        clearance = smallest_clearance(body, obstacles, *fine_poses(solved.path))
-        straight_clearance = smallest_clearance(body, obstacles, *fine_poses(straight))
+        clearance = smallest_clearance(body, obstacles, *fine_poses(solved.path), floor)
+        straight_clearance = smallest_clearance(body, obstacles, *fine_poses(straight), floor)
         status = "converged" if solved.converged else "not_converged"
         if clearance < margin - tolerance:
             status = "collides"

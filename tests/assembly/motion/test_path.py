@@ -1,10 +1,11 @@
 """One part's path: exact Jacobians, the closed forms of a free body, clearance kept."""
 
 import numpy as np
+import pytest
 import trimesh
 
 from assembly.motion.body import body_of
-from assembly.motion.path import PathProblem, solve_path
+from assembly.motion.path import PathProblem, eased, solve_path
 from assembly.spacetime import Particle
 from assembly.spacetime import solve as solve_particle
 from energies.implicit import MeshImplicit
@@ -110,3 +111,17 @@ def test_a_path_keeps_clear_of_an_obstacle_in_the_way():
     assert problem.clearance(problem.straight())[0].min() < -3.0  # the straight path grazes it
     solved = solve_path(problem)
     assert solved.converged and solved.clearance >= 2.0 - 1e-6 * body.length
+
+
+def test_a_path_keeps_above_the_floor():
+    body = box_body()
+    start, end = pose([0, 0, 0], [-150.0, 0.0, 40.0]), pose([0, 0, 0], [150.0, 0.0, 40.0])
+    floor = 35.0  # the box's lowest points start and end 37 mm up; the straight path is clear
+    problem = PathProblem(body, start, end, 2.0, 21, floor=floor)
+    assert problem.clearance(problem.straight())[0].min() == pytest.approx(2.0, abs=0.5)
+    rotations, translations = eased(start, end, 21)
+    translations[:, 2] -= 20.0 * np.sin(np.linspace(0.0, np.pi, 21))  # dips under the floor
+    first = problem.path(rotations, translations)
+    assert problem.clearance(first)[0].min() < 0
+    solved = solve_path(problem, first)
+    assert solved.converged and solved.clearance >= -1e-6 * body.length
