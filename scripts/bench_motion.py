@@ -15,8 +15,10 @@ demo (25 free parts, exploded). For every flight, in the same run and the same s
   timed as the straight one, over ``--seeds`` seeds (medians).
 
 Each row gives seconds, effort (N^2 s, ``assembly.motion.path``) and the smallest
-clearance on a grid 10 times finer than the samples, summed or least over the flights;
-``collisions`` counts flights deeper than 0.1 mm. ``--quick`` leaves out the demo.
+clearance on a grid 10 times finer than the samples, summed or least over the flights
+(RRT-Connect's over the flights it planned); ``collisions`` counts flights deeper than
+0.1 mm, ``failed plans`` those RRT-Connect found no path for within ``--time-limit``.
+``--quick`` leaves out the demo.
 Also the time of one path's solve at 31 to 481 samples (the inequality path's scaling).
 """
 
@@ -222,9 +224,10 @@ def main():
           " failed plans |")  # fmt: skip
     print("|---|---|---|---|---|---|---|")
     for name, method, seconds, effort, clear, collisions, *failed in rows:
+        shown = (f"{effort:.4g}", f"{clear:.3g}") if np.isfinite(clear) else ("-", "-")
         failed = f"{failed[0]:g}" if failed else ""
         print(
-            f"| {name} | {method} | {seconds:.2f} | {effort:.4g} | {clear:.3g} | "
+            f"| {name} | {method} | {seconds:.2f} | {shown[0]} | {shown[1]} | "
             f"{collisions:g} | {failed} |"
         )
     print("\n| samples | seconds | iterations | seconds per iteration |")

@@ -4,7 +4,8 @@
 
 ``demo.png`` and ``demo_path.png`` (the first, an early and the last frame of
 ``assembly.gif``) from ``assemble demo``; ``closure.png`` from ``assemble demo
-closure``; ``fit.png`` from ``assemble fit`` of the scan
+closure``; ``motion.png`` (four frames of ``motion.gif``) from ``assemble motion
+meshes/demo.toml``; ``fit.png`` from ``assemble fit`` of the scan
 that ``scripts/make_fit_example.py`` makes (seed 0); ``spacetime.png`` and ``forces.png``
 from ``assemble spacetime meshes/flight_obstacles.toml --render``. (``rosenbrock.png``
 comes from ``scripts/rosenbrock.py``.)
@@ -23,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 REAL = ROOT.parent / "shared" / "real-meshes"
 PATH_FRAMES = (0, 6, -1)  # of assembly.gif: the rough layout, an early step, the result
+MOTION_FRAMES = (0, 40, 80, -1)  # of motion.gif: exploded, two stages, assembled
 
 
 def assemble(*args, cwd):
@@ -56,11 +58,15 @@ def main():
         shutil.copy(work / "out" / "fit.png", DOCS / "fit.png")
         assemble("demo", "closure", "-o", work / "closure", cwd=work)
         shutil.copy(work / "closure" / "assembly.png", DOCS / "closure.png")
+        assemble("motion", ROOT / "meshes" / "demo.toml", "-o", work / "motion", cwd=work)
+        gif = work / "motion" / "motion.gif"
+        frames_side_by_side(gif, MOTION_FRAMES).save(DOCS / "motion.png")
         flight = ROOT / "meshes" / "flight_obstacles.toml"
         assemble("spacetime", flight, "-o", work / "flight", "--render", cwd=work)
         shutil.copy(work / "flight" / "trajectory.png", DOCS / "spacetime.png")
         shutil.copy(work / "flight" / "forces.png", DOCS / "forces.png")
-    print(f"wrote {DOCS}/demo.png, demo_path.png, closure.png, fit.png, spacetime.png, forces.png")
+    names = "demo.png, demo_path.png, closure.png, motion.png, fit.png, spacetime.png, forces.png"
+    print(f"wrote {names} in {DOCS}")
 
 
 if __name__ == "__main__":
