@@ -851,6 +851,27 @@ def command_motion(args):
     return 0 if report["status"] == "converged" else 1
 
 
+def command_batch(args):
+    """Run a manifest's jobs (``assembly.batch``); exit 1 where any job of the batch failed."""
+    from assembly.batch import read_manifest, recorded_records, run_batch
+
+    if args.workers is not None and not args.workers > 0:
+        raise SpecError(
+            args.manifest, "--workers", f"expected a positive number, got {args.workers}"
+        )
+    jobs = read_manifest(args.manifest)
+    records = run_batch(args.manifest, args.output, args.scheduler, args.workers)
+    everything = recorded_records(Path(args.output) / "results.jsonl")
+    failed = [r for r in everything if r["exit"] != 0]
+    print(
+        f"batch {args.manifest}: {len(records)} jobs run, {len(jobs) - len(records)} done "
+        f"before, {len(failed)} of {len(everything)} failed"
+        + (": " + ", ".join(r["job"] for r in failed[:LISTED]) if failed else "")
+    )
+    print(f"wrote {args.output}/results.jsonl")
+    return 1 if failed else 0
+
+
 def _solved_spec(args, stages):
     """``(name, parts, poses, fixed, layout)`` of a spec solved as ``run`` solves it."""
     spec, problem, _, method = prepare(args.spec, None, None, stages)
@@ -1008,6 +1029,11 @@ def parser():
     )
     motion.add_argument("--floor", type=float, help="a height (world z) every path keeps above")
     motion.add_argument("--no-render", action="store_true", help="write no motion.gif")
+    batch = sub.add_parser("batch", help="run the jobs of a manifest on Dask; resumable")
+    batch.add_argument("manifest", type=Path)
+    batch.add_argument("-o", "--output", default="out")
+    batch.add_argument("--scheduler", help="the address of a running Dask scheduler")
+    batch.add_argument("--workers", type=int, help="local worker processes (one per core)")
     view = sub.add_parser("view", help="show an output folder (a PNG without a display)")
     view.add_argument("folder", type=Path)
     _pictures(view)
@@ -1022,7 +1048,7 @@ def parser():
     demo.add_argument("-o", "--output", default="out")
     demo.add_argument("--no-render", action="store_true", help="solve and write, draw nothing")
     _pictures(demo)
-    for p in (run, check, fit, spacetime, motion, view, demo):
+    for p in (run, check, fit, spacetime, motion, batch, view, demo):
         # SUPPRESS: the subcommand's flag must not overwrite the one given before it
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     return top
@@ -1044,6 +1070,7 @@ COMMANDS = {
     "fit": command_fit,
     "spacetime": command_spacetime,
     "motion": command_motion,
+    "batch": command_batch,
     "view": command_view,
     "demo": command_demo,
 }

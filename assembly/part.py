@@ -1,5 +1,6 @@
 """Rigid parts: a mesh in part coordinates, named features and a pose."""
 
+import hashlib
 import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +13,8 @@ from energies.implicit import MeshImplicit
 from energies.surfaces import unit
 
 _IMPLICITS = {}  # id(mesh) -> (weak reference to the mesh, its MeshImplicit)
+_MESHES = {}  # (content digest, suffix) -> mesh, in the order of their last use
+CACHED = 256
 
 
 def implicit_of(mesh):
@@ -112,8 +115,21 @@ class Part:
 
 
 def load_mesh(path):
-    """A triangle mesh from any format trimesh reads; raises ValueError when it has no faces."""
-    mesh = trimesh.load(Path(path), force="mesh", process=True)
+    """A triangle mesh from any format trimesh reads; raises ValueError when it has no faces.
+
+    Files of the same content (and kind) give the same mesh object, read once per
+    process (the last ``CACHED`` of them), so that its distance tree is built once too:
+    a batch's worker reads a library's meshes once for all its jobs.
+    """
+    path = Path(path)
+    key = (hashlib.sha1(path.read_bytes()).hexdigest(), path.suffix.lower())
+    if key in _MESHES:
+        _MESHES[key] = _MESHES.pop(key)  # the most recently used last
+        return _MESHES[key]
+    mesh = trimesh.load(path, force="mesh", process=True)
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError("the file holds no triangles")
+    _MESHES[key] = mesh
+    while len(_MESHES) > CACHED:
+        _MESHES.pop(next(iter(_MESHES)))
     return mesh
