@@ -1,17 +1,17 @@
 """Batches of jobs on Dask: ``assemble batch MANIFEST`` (SPEC, "Batch and identify").
 
 A manifest lists ``[[jobs]]``, each a ``name`` (unique; its folder under the output
-folder), a ``command`` (``run``, ``fit``, ``spacetime``, ``motion``) and its ``args`` as
-on the command line, paths relative to the manifest. Jobs run on ``dask.distributed``:
-a ``LocalCluster`` of one single-threaded worker process per core, or the scheduler at
-``--scheduler``. Each job is the command's own entry point (``assembly.cli.main``)
-in a worker, in the manifest's folder, its output folder given as ``-o``; its exit
-status and first error line are kept, so that a failing job never stops the others.
-``results.jsonl`` in the output folder gets one line per finished job, appended as
-jobs finish: ``job``, ``command``, ``status`` (the job's report's, or ``error``),
-``exit``, ``seconds``, key figures of its report, and ``error``. A rerun skips the jobs
-recorded there, so that a killed batch resumes. Only paths and small dicts cross
-processes; each worker reads its meshes and builds their trees once
+folder), a ``command`` (``run``, ``fit``, ``spacetime``, ``motion``, ``identify``) and
+its ``args`` as on the command line, paths relative to the manifest. Jobs run on
+``dask.distributed``: a ``LocalCluster`` of one single-threaded worker process per
+core, or the scheduler at ``--scheduler``. Each job is the command's own entry point
+(``assembly.cli.main``) in a worker, in the manifest's folder, its output folder given
+as ``-o``; its exit status and first error line are kept, so that a failing job never
+stops the others. ``results.jsonl`` in the output folder gets one line per finished
+job, appended as jobs finish: ``job``, ``command``, ``status`` (the job's report's, or
+``error``), ``exit``, ``seconds``, key figures of its report, and ``error``. A rerun
+skips the jobs recorded there, so that a killed batch resumes. Only paths and small
+dicts cross processes; each worker reads its meshes and builds their trees once
 (``assembly.part.load_mesh`` keeps them by file content).
 """
 
@@ -25,7 +25,7 @@ from pathlib import Path
 
 from assembly.spec.checker import Checker, SpecError, read_toml, show
 
-COMMANDS = ("run", "fit", "spacetime", "motion")
+COMMANDS = ("run", "fit", "spacetime", "motion", "identify")
 FIGURES = ("energy", "iterations", "rms", "inliers", "objective", "effort", "dof_total")
 
 

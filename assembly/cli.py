@@ -851,6 +851,39 @@ def command_motion(args):
     return 0 if report["status"] == "converged" else 1
 
 
+def command_identify(args):
+    """Fit a scan against a library (``assembly.identify``); exit 1 unless identified."""
+    from assembly.identify import identify, library_of
+    from assembly.scans import Cloud
+
+    if not args.k > 0:
+        raise SpecError(args.scan, "-k", f"expected a positive number, got {args.k}")
+    if not args.samples > 0:
+        raise SpecError(args.scan, "--samples", f"expected a positive number, got {args.samples}")
+    scan = _surface_file(args.scan)
+    library = library_of(args.library)
+    report = identify(
+        scan.points if isinstance(scan, Cloud) else scan, library, args.k, args.samples
+    )
+    report.update(scan=str(args.scan), library_path=str(args.library))
+    out = output_folder(args.output)
+    write_atomic(out / "report.json", report_json(report))
+    best = report["candidates"][0] if report["candidates"] else None
+    print(
+        f"identify {args.scan}: {report['status']}"
+        + (
+            f", {best['part']} ({best['inliers']:.1%} inliers, rms {best['rms']:.3g})"
+            if best
+            else ""
+        )
+        + f"; {report['fitted']} of {report['library']} parts fitted, {report['seconds']:.1f} s"
+    )
+    for entry in report["candidates"][1:]:
+        print(f"  then {entry['part']}: {entry['inliers']:.1%} inliers, rms {entry['rms']:.3g}")
+    print(f"wrote {out}/")
+    return 0 if report["status"] == "identified" else 1
+
+
 def command_batch(args):
     """Run a manifest's jobs (``assembly.batch``); exit 1 where any job of the batch failed."""
     from assembly.batch import read_manifest, recorded_records, run_batch
@@ -1029,6 +1062,12 @@ def parser():
     )
     motion.add_argument("--floor", type=float, help="a height (world z) every path keeps above")
     motion.add_argument("--no-render", action="store_true", help="write no motion.gif")
+    identify = sub.add_parser("identify", help="which library part a scan is, and where")
+    identify.add_argument("scan", type=Path, help="a mesh or a point cloud")
+    identify.add_argument("library", type=Path, help="a folder of meshes or a TOML manifest")
+    identify.add_argument("-o", "--output", default="out")
+    identify.add_argument("-k", type=int, default=3, help="candidates to report (3)")
+    identify.add_argument("--samples", type=int, default=2000, help="scan points fitted (2000)")
     batch = sub.add_parser("batch", help="run the jobs of a manifest on Dask; resumable")
     batch.add_argument("manifest", type=Path)
     batch.add_argument("-o", "--output", default="out")
@@ -1048,7 +1087,7 @@ def parser():
     demo.add_argument("-o", "--output", default="out")
     demo.add_argument("--no-render", action="store_true", help="solve and write, draw nothing")
     _pictures(demo)
-    for p in (run, check, fit, spacetime, motion, batch, view, demo):
+    for p in (run, check, fit, spacetime, motion, identify, batch, view, demo):
         # SUPPRESS: the subcommand's flag must not overwrite the one given before it
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     return top
@@ -1071,6 +1110,7 @@ COMMANDS = {
     "spacetime": command_spacetime,
     "motion": command_motion,
     "batch": command_batch,
+    "identify": command_identify,
     "view": command_view,
     "demo": command_demo,
 }
