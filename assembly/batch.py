@@ -26,7 +26,7 @@ from pathlib import Path
 from assembly.spec.checker import Checker, SpecError, read_toml, show
 
 COMMANDS = ("run", "fit", "spacetime", "motion", "identify")
-FIGURES = ("energy", "iterations", "rms", "inliers", "objective", "effort", "dof_total")
+FIGURES = ("energy", "iterations", "rms", "inliers", "objective", "dof_total", "fitted")
 
 
 def read_manifest(path):
@@ -64,7 +64,23 @@ def read_manifest(path):
 
 
 def run_job(job, base, out):
-    """Run one job in this process, in ``base``; returns its ``results.jsonl`` record."""
+    """Run one job in this process, in ``base``; returns its ``results.jsonl`` record,
+    never raises: whatever goes wrong is the record's ``error``."""
+    began = time.perf_counter()
+    try:
+        return _run_job(job, base, out)
+    except Exception as error:  # noqa: BLE001 - a failing job must not stop the batch
+        return {
+            "job": job["name"],
+            "command": job["command"],
+            "exit": 3,
+            "seconds": time.perf_counter() - began,
+            "status": "error",
+            "error": f"error: {type(error).__name__}: {error}",
+        }
+
+
+def _run_job(job, base, out):
     from assembly import cli
 
     folder = Path(out) / job["name"]
@@ -90,6 +106,8 @@ def run_job(job, base, out):
         found = json.loads(report.read_text())
         record["status"] = found.get("status")
         record.update({k: found[k] for k in FIGURES if k in found})
+        if job["command"] == "identify" and found.get("candidates"):
+            record["part"] = found["candidates"][0]["part"]
         record["error"] = None
     else:
         lines = [line for line in errors.getvalue().splitlines() if line.strip()]

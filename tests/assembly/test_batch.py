@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -27,11 +28,16 @@ def manifest(folder, jobs):
 
 def mixed(tmp_path):
     spec = chain_spec(tmp_path)
+    library = tmp_path / "library"
+    library.mkdir()
+    for stem in ("elbow_90", "elbow_45", "pipe_straight_250"):
+        shutil.copy(MESHES / f"{stem}.stl", library)
     return [
         ("chain", "run", [spec.name]),
         ("chain-sqp", "run", [spec.name, "--method", "sqp"]),
         ("flight", "spacetime", [MESHES / "flight_obstacles.toml"]),
         ("elbow", "fit", [MESHES / "elbow_90.stl", MESHES / "elbow_90.stl", "--samples", "500"]),
+        ("which", "identify", [MESHES / "elbow_45.stl", "library", "--samples", "500"]),
         ("missing", "run", ["missing.toml"]),
     ]
 
@@ -50,12 +56,13 @@ def test_a_local_cluster_gives_what_serial_runs_give(tmp_path):
     status, out, err = assemble(
         "batch", manifest(tmp_path, jobs), "-o", tmp_path / "batch", "--workers", "2"
     )
-    assert status == 1 and "1 of 5 failed: missing" in out, out + err
+    assert status == 1 and "1 of 6 failed: missing" in out, out + err
     found = records(tmp_path / "batch")
     assert set(found) == {name for name, _, _ in jobs}
     assert found["missing"]["status"] == "error" and found["missing"]["exit"] == 2
     assert "missing.toml" in found["missing"]["error"]
-    for name, command, args in jobs[:4]:
+    assert found["which"]["status"] == "identified"
+    for name, command, args in jobs[:5]:
         serial = tmp_path / "serial" / name
         assemble(command, *args, "-o", serial, cwd=tmp_path)
         batch = tmp_path / "batch" / name

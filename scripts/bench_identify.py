@@ -1,0 +1,125 @@
+"""Identification of partial noisy scans against a library with look-alikes.
+
+    python scripts/bench_identify.py [--scans 3] [--distractors 50] [--large 100]
+
+The library holds every shipped fitting and every real mesh (../shared/real-meshes),
+plus ``--distractors`` variants of them: scaled by 0.8 or 1.25, or stretched along
+their longest axis by 1.3 or 0.75 (the 250 mm straight beside the 100 and 500 mm ones
+is a look-alike already). Each source gets ``--scans`` partial noisy scans (a slab of
+20 to 40% cut away, noise of 0.2% of the diagonal, turned and moved, as points), each
+identified by ``assembly.identify.identify``. Printed: the top-1 share, each wrong
+answer (true -> found), the statuses, and, against a library of ``--large`` parts, the
+cost of a scan over that of its one right fit (median and largest).
+"""
+
+import argparse
+import shutil
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from assembly.fit import fit  # noqa: E402
+from assembly.identify import identify  # noqa: E402
+from assembly.part import implicit_of, load_mesh  # noqa: E402
+from scripts.bench_batch import sources  # noqa: E402
+
+VARIANTS = (("scaled_0.8", 0.8, None), ("scaled_1.25", 1.25, None))
+VARIANTS += (("stretched_1.3", None, 1.3), ("stretched_0.75", None, 0.75))
+
+
+def variant(mesh, scale, stretch):
+    out = mesh.copy()
+    if scale is not None:
+        out.apply_scale(scale)
+    else:
+        axis = int(np.argmax(np.ptp(out.vertices, axis=0)))
+        matrix = np.eye(4)
+        matrix[axis, axis] = stretch
+        out.apply_transform(matrix)
+    return out
+
+
+def build_library(folder, distractors):
+    """The sources copied and ``distractors`` variants written, as ``[(name, path)]``."""
+    folder.mkdir()
+    library = []
+    for path in sources():
+        target = folder / f"{path.stem}{path.suffix.lower()}"
+        shutil.copy(path, target)
+        library.append((path.stem, target))
+    made = 0
+    for name, scale, stretch in VARIANTS * 100:
+        for path in sources():
+            if made >= distractors:
+                return library
+            out = folder / f"{path.stem}_{name}_{made}.stl"
+            variant(load_mesh(path), scale, stretch).export(out)
+            library.append((out.stem, out))
+            made += 1
+    return library
+
+
+def scan(mesh, rng):
+    points, _ = trimesh.sample.sample_surface(mesh, 4000, seed=int(rng.integers(1 << 30)))
+    axis = rng.normal(size=3)
+    heights = points @ (axis / np.linalg.norm(axis))
+    points = points[heights > np.quantile(heights, rng.uniform(0.2, 0.4))]
+    turn = trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3]
+    points = points @ turn.T + rng.normal(scale=mesh.scale, size=3)
+    return points + rng.normal(scale=0.002 * mesh.scale, size=points.shape)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scans", type=int, default=3)
+    parser.add_argument("--distractors", type=int, default=50)
+    parser.add_argument("--large", type=int, default=100)
+    parser.add_argument("--samples", type=int, default=1000)
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    with tempfile.TemporaryDirectory() as folder:
+        folder = Path(folder)
+        library = build_library(folder / "library", args.distractors)
+        answers, statuses = [], Counter()
+        for path in sources():
+            mesh = load_mesh(path)
+            for _ in range(args.scans):
+                found = identify(scan(mesh, rng), library, k=3, samples=args.samples)
+                best = found["candidates"][0]["part"] if found["candidates"] else None
+                answers.append((path.stem, best))
+                statuses[found["status"]] += 1
+        right = sum(truth == best for truth, best in answers)
+        print(f"library: {len(library)} parts; scans: {len(answers)}")
+        print(f"top-1: {right}/{len(answers)} = {right / len(answers):.1%}")
+        print(f"statuses: {dict(statuses)}")
+        for truth, best in answers:
+            if truth != best:
+                print(f"  wrong: {truth} -> {best}")
+        large = build_library(folder / "large", args.large - len(sources()))
+        ratios = []
+        for path in sources()[:: max(1, len(sources()) // 5)]:
+            mesh = load_mesh(path)
+            points = scan(mesh, rng)
+            implicit = implicit_of(mesh)  # built before: a worker keeps its trees
+            began = time.perf_counter()
+            fit(points, mesh, samples=args.samples, implicit=implicit, min_inliers=0.0)
+            one = time.perf_counter() - began
+            began = time.perf_counter()
+            identify(points, large, samples=args.samples)
+            ratios.append((time.perf_counter() - began) / one)
+        print(
+            f"cost of a scan against {len(large)} parts over one fit: median "
+            f"{np.median(ratios):.2f}, largest {max(ratios):.2f} ({len(ratios)} scans)"
+        )
+
+
+if __name__ == "__main__":
+    main()
