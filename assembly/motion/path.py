@@ -9,25 +9,23 @@ and torque ``tau_i`` (about the centre of mass, world axes) act at the interior 
     m (c_{i+1} - 2 c_i + c_{i-1}) / h^2 - f_i = 0      c_i = R_i p + t_i, the centre of mass
     (L_{i+1/2} - L_{i-1/2}) / h - tau_i = 0           L_{j+1/2} = R_j I R_j^T phi_j / h
 
-with ``phi_j = Log(R_{j+1} R_j^T)``
+with ``phi_j = Log(R_{j+1} R_j^T)``: the angular momentum over each step, so that a
+torque-free path keeps it exactly. The dynamics are linear in the forces and torques,
+which are therefore eliminated: each is what its row gives from the poses, so that the
+dynamics hold exactly and the unknowns are the poses alone (the same optimum as with
+forces as unknowns and the dynamics as equalities). There is no gravity: the effort is
+what it takes to move the part, as if it were held weightless.
 
-(the angular momentum over each step, so that a torque-free path keeps it exactly).
-The dynamics are linear in the forces and torques, which are therefore eliminated: each
-is what its row gives from the poses, so that the dynamics hold exactly and the
-unknowns are the poses alone (the same optimum as with forces as unknowns and the
-dynamics as equalities).
-There is no gravity: the effort is what it takes to move the part, as if it were held
-weightless. Objective ``h sum(|f_i|^2 + |tau_i|^2 / L^2)`` with ``L`` the part's length
-scale (``Body.length``). Clearance: every surface sample of the part at every unknown
-sample keeps ``margin`` from the parts in place, through the signed distance of their
-union (``energies.implicit.MeshImplicit``); points farther than ``CUTOFF`` part lengths
-give a constant value, so that the row count is fixed.
-
-Unknowns are ordered by sample, so that the KKT system of each QP is banded in time
-and solved in time linear in ``n`` (``solvers.sqp.solve_qp``).
+Objective ``h sum(|f_i|^2 + |tau_i|^2 / L^2)`` with ``L`` the part's length scale
+(``Body.length``). Clearance: every surface sample of the part at every unknown sample
+keeps ``margin`` from the parts in place, through the signed distance of their union
+(``energies.implicit.MeshImplicit``), and above the floor where one is given; points
+farther than ``CUTOFF`` part lengths from the parts give a constant value, so that the
+row count is fixed. Unknowns are ordered by sample, so that the KKT system of each QP
+is banded in time and solved in time linear in ``n`` (``solvers.sqp.solve_qp``).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -55,14 +53,13 @@ class Path:
 @dataclass
 class Solved:
     """A solved path: the ``Path``, its effort, the smallest clearance on the samples,
-    iterations, whether the stopping rule held and the history of translations."""
+    iterations and whether the stopping rule held."""
 
     path: Path
     effort: float
     clearance: float
     iterations: int
     converged: bool
-    history: list = field(default_factory=list)
 
 
 def eased(start, end, n):
@@ -273,7 +270,6 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6):
     facet changes, so that the last steps may shrink linearly there.)
     """
     path = problem.straight() if path is None else path
-    history = [path.translations.copy()]
     penalty, converged, iterations, active = 0.0, False, 0, None
     damping = DAMPING
 
@@ -311,7 +307,6 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6):
         else:
             break
         path = candidate
-        history.append(path.translations.copy())
         settled = mu_in.min(initial=0.0) >= -1e-8 * max(1.0, np.abs(mu_in).max(initial=0.0))
         moved = np.abs(step.reshape(-1, 6) * [1, 1, 1, *(3 * [problem.body.length])])
         if moved.max(initial=0.0) <= tolerance * problem.body.length and settled:
@@ -325,5 +320,4 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6):
         float(clear.min(initial=np.inf) + problem.margin),
         iterations,
         converged and met,
-        history,
     )
