@@ -40,6 +40,18 @@ def sources():
     return out + sorted(p for p in REAL.glob("*") if p.suffix.lower() in (".stl", ".obj", ".ply"))
 
 
+def partial_scan(mesh, rng):
+    """A partial noisy scan of a mesh as points ``(m, 3)``: 4,000 surface samples, a
+    slab of 20 to 40% of them cut away, turned and moved, noise of 0.2% of the diagonal."""
+    points, _ = trimesh.sample.sample_surface(mesh, 4000, seed=int(rng.integers(1 << 30)))
+    axis = rng.normal(size=3)
+    heights = points @ (axis / np.linalg.norm(axis))
+    points = points[heights > np.quantile(heights, rng.uniform(0.2, 0.4))]
+    turn = trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3]
+    points = points @ turn.T + rng.normal(scale=mesh.scale, size=3)
+    return points + rng.normal(scale=0.002 * mesh.scale, size=points.shape)
+
+
 def make_scans(folder, count, seed=0):
     """``count`` scans of the sources in turn, and the manifest of their fits."""
     rng = np.random.default_rng(seed)
@@ -47,15 +59,8 @@ def make_scans(folder, count, seed=0):
     lines = []
     for k in range(count):
         path, mesh = meshes[k % len(meshes)]
-        points, _ = trimesh.sample.sample_surface(mesh, 4000, seed=int(rng.integers(1 << 30)))
-        axis = rng.normal(size=3)
-        heights = points @ (axis / np.linalg.norm(axis))
-        points = points[heights > np.quantile(heights, rng.uniform(0.2, 0.4))]
-        turn = trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3]
-        points = points @ turn.T + rng.normal(scale=mesh.scale, size=3)
-        points += rng.normal(scale=0.002 * mesh.scale, size=points.shape)
         scan = folder / f"scan_{k:03d}.npy"
-        np.save(scan, points)
+        np.save(scan, partial_scan(mesh, rng))
         lines += ["[[jobs]]", f'name = "fit-{k:03d}"', 'command = "fit"']
         lines.append(f'args = ["{scan.name}", "{path}", "--samples", "SAMPLES"]')
     manifest = folder / "jobs.toml"

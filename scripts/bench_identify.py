@@ -21,7 +21,6 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -29,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 from assembly.fit import fit  # noqa: E402
 from assembly.identify import identify  # noqa: E402
 from assembly.part import implicit_of, load_mesh  # noqa: E402
-from scripts.bench_batch import sources  # noqa: E402
+from scripts.bench_batch import partial_scan, sources  # noqa: E402
 
 VARIANTS = (("scaled_0.8", 0.8, None), ("scaled_1.25", 1.25, None))
 VARIANTS += (("stretched_1.3", None, 1.3), ("stretched_0.75", None, 0.75))
@@ -67,16 +66,6 @@ def build_library(folder, distractors):
     return library
 
 
-def scan(mesh, rng):
-    points, _ = trimesh.sample.sample_surface(mesh, 4000, seed=int(rng.integers(1 << 30)))
-    axis = rng.normal(size=3)
-    heights = points @ (axis / np.linalg.norm(axis))
-    points = points[heights > np.quantile(heights, rng.uniform(0.2, 0.4))]
-    turn = trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3]
-    points = points @ turn.T + rng.normal(scale=mesh.scale, size=3)
-    return points + rng.normal(scale=0.002 * mesh.scale, size=points.shape)
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scans", type=int, default=3)
@@ -92,7 +81,7 @@ def main():
         for path in sources():
             mesh = load_mesh(path)
             for _ in range(args.scans):
-                found = identify(scan(mesh, rng), library, k=3, samples=args.samples)
+                found = identify(partial_scan(mesh, rng), library, k=3, samples=args.samples)
                 best = found["candidates"][0]["part"] if found["candidates"] else None
                 answers.append((path.stem, best))
                 statuses[found["status"]] += 1
@@ -107,7 +96,7 @@ def main():
         ratios = []
         for path in sources()[:: max(1, len(sources()) // 5)]:
             mesh = load_mesh(path)
-            points = scan(mesh, rng)
+            points = partial_scan(mesh, rng)
             implicit = implicit_of(mesh)  # built before: a worker keeps its trees
             began = time.perf_counter()
             fit(points, mesh, samples=args.samples, implicit=implicit, min_inliers=0.0)

@@ -1,6 +1,8 @@
 """Running ``assemble`` as a user would, on spec files written into a temporary folder."""
 
+import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -21,6 +23,34 @@ def assemble(*args, cwd=None):
         timeout=300,
     )
     return done.returncode, done.stdout, done.stderr
+
+
+def validator():
+    """``(folder, node)`` of the installed Khronos glTF validator, or None."""
+    folder = os.environ.get("GLTF_VALIDATOR_DIR", str(ROOT / ".ci" / "node"))
+    module = Path(folder) / "node_modules" / "gltf-validator"
+    return (
+        (Path(folder), shutil.which("node")) if module.is_dir() and shutil.which("node") else None
+    )
+
+
+VALIDATE = (
+    "const v = require('gltf-validator'); const fs = require('fs');"
+    "v.validateBytes(new Uint8Array(fs.readFileSync(process.argv[1])))"
+    ".then(r => { console.log(JSON.stringify({issues: r.issues, info: r.info}));"
+    " process.exit(r.issues.numErrors ? 1 : 0); })"
+    ".catch(e => { console.error(e); process.exit(2); });"
+)
+
+
+def validate_glb(path):
+    """``(completed process, its report {"issues", "info"} or None)`` of the Khronos
+    validator on a GLB file; the validator must be installed (``validator()``)."""
+    folder, node = validator()
+    done = subprocess.run(
+        [node, "-e", VALIDATE, str(path)], cwd=folder, capture_output=True, text=True, timeout=120
+    )
+    return done, (json.loads(done.stdout) if done.stdout.strip() else None)
 
 
 def mesh_path(folder, stem):

@@ -1,8 +1,5 @@
 import json
 import os
-import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +7,7 @@ import trimesh
 
 from assembly.spec import read_toml
 
-from .cli_helpers import CHAIN, MESHES, ROOT, assemble, chain_spec
+from .cli_helpers import CHAIN, MESHES, ROOT, assemble, chain_spec, validate_glb, validator
 
 
 def ports_of(stem):
@@ -67,38 +64,16 @@ def test_glb_reloads_with_the_same_nodes_and_transforms(tmp_path):
         assert len(scene.geometry[geometry].faces) > 0
 
 
-def validator():
-    folder = os.environ.get("GLTF_VALIDATOR_DIR", str(ROOT / ".ci" / "node"))
-    module = Path(folder) / "node_modules" / "gltf-validator"
-    return (
-        (Path(folder), shutil.which("node")) if module.is_dir() and shutil.which("node") else None
-    )
-
-
 def test_glb_passes_the_khronos_validator(tmp_path):
     found = validator()
     if found is None:
         if os.environ.get("CI"):
             pytest.fail("gltf-validator is not installed; .ci/run installs it")
         pytest.skip("gltf-validator (npm) not installed")
-    folder, node = found
     assemble("run", chain_spec(tmp_path), "-o", tmp_path / "out")
-    script = (
-        "const v = require('gltf-validator'); const fs = require('fs');"
-        "v.validateBytes(new Uint8Array(fs.readFileSync(process.argv[1])))"
-        ".then(r => { console.log(JSON.stringify(r.issues));"
-        " process.exit(r.issues.numErrors ? 1 : 0); })"
-        ".catch(e => { console.error(e); process.exit(2); });"
-    )
-    done = subprocess.run(
-        [node, "-e", script, str(tmp_path / "out" / "assembly.glb")],
-        cwd=folder,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done, report = validate_glb(tmp_path / "out" / "assembly.glb")
     assert done.returncode == 0, done.stdout + done.stderr
-    assert json.loads(done.stdout)["numErrors"] == 0
+    assert report["issues"]["numErrors"] == 0
 
 
 def test_check_reports_the_freedoms_of_an_under_constrained_spec(tmp_path):

@@ -3,7 +3,6 @@ a key shut in a box, and the demo, with its files checked."""
 
 import csv
 import json
-import subprocess
 
 import numpy as np
 import pytest
@@ -12,8 +11,7 @@ from PIL import Image
 from scipy.spatial.transform import Rotation
 
 from assembly.motion.path import PathProblem
-from tests.assembly.cli_helpers import MESHES, assemble
-from tests.assembly.test_cli import validator
+from tests.assembly.cli_helpers import MESHES, assemble, validate_glb, validator
 
 CONTACT = -0.1  # mm: the deepest a part may touch another on the fine grid
 
@@ -173,21 +171,11 @@ def test_motion_glb_is_animated_and_passes_the_khronos_validator(tmp_path):
     path = tmp_path / "out" / "motion.glb"
     scene = trimesh.load(path, force="scene")
     assert {"cup", "peg"} <= set(scene.graph.nodes)
-    found = validator()
-    if found is None:
+    if validator() is None:
         pytest.skip("gltf-validator (npm) not installed")
-    folder, node = found
-    script = (
-        "const v = require('gltf-validator'); const fs = require('fs');"
-        "v.validateBytes(new Uint8Array(fs.readFileSync(process.argv[1])))"
-        ".then(r => { console.log(JSON.stringify(r.info)); console.error(JSON.stringify(r.issues));"
-        " process.exit(r.issues.numErrors ? 1 : 0); })"
-    )
-    done = subprocess.run(
-        [node, "-e", script, str(path)], cwd=folder, capture_output=True, text=True, timeout=120
-    )
+    done, report = validate_glb(path)
     assert done.returncode == 0, done.stdout + done.stderr
-    assert json.loads(done.stdout)["animationCount"] == 1
+    assert report["info"]["animationCount"] == 1
 
 
 def test_the_demo_is_flown_into_place_without_interpenetration(tmp_path):
