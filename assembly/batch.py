@@ -162,9 +162,27 @@ def progress(done, total, failed, stream=sys.stderr):
     stream.flush()
 
 
+def lean_workers():
+    """Dask settings for the workers a batch starts: no statistical profiler (it samples
+    the job's stack every 10 ms) and no ``MALLOC_TRIM_THRESHOLD_`` (which hands every
+    large freed array back to the kernel, so that two workers side by side wait on page
+    faults). 14 fits on 2 workers of a 2-core machine took 26 s of the jobs' own time
+    with Dask's defaults and 19 s without these, against 16 s one after another."""
+    import dask
+    import distributed  # noqa: F401 - registers the distributed defaults
+
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ"))
+    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    return {
+        "distributed.worker.profile.enabled": False,
+        "distributed.nanny.pre-spawn-environ": environ,
+    }
+
+
 def run_batch(manifest, out, scheduler=None, workers=None):
     """Run the jobs of a manifest not yet in ``out/results.jsonl``; returns the records
     of this run, in the order they finished."""
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
     manifest = Path(manifest).resolve()
@@ -181,12 +199,13 @@ def run_batch(manifest, out, scheduler=None, workers=None):
     if not pending:
         return records
     if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-        )
+        with dask.config.set(lean_workers()):
+            cluster = LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
         client = Client(cluster)
     else:
         cluster, client = None, Client(scheduler, timeout="10s")

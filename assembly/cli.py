@@ -876,7 +876,8 @@ def command_identify(args):
             if best
             else ""
         )
-        + f"; {report['fitted']} of {report['library']} parts fitted, {report['seconds']:.1f} s"
+        + f"; {report['screened']} of {report['library']} parts screened, {report['fitted']} "
+        + f"fitted, {report['seconds']:.1f} s"
     )
     for entry in report["candidates"][1:]:
         print(f"  then {entry['part']}: {entry['inliers']:.1%} inliers, rms {entry['rms']:.3g}")

@@ -201,7 +201,7 @@ def coherent(points, cells=50):
     return points[np.argsort((cell[:, 0] * cells + cell[:, 1]) * cells + cell[:, 2])]
 
 
-def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0):
+def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0, rounds=SEARCH):
     """The best of the candidate ``poses (K, 4, 4)`` for ``points (m, 3)``, by successive halving.
 
     Each round of ``SEARCH`` polishes the best poses of the previous round
@@ -212,11 +212,14 @@ def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0):
     symmetry, or a partial scan that slides), the search looks around the best of them
     (``LOOK_AROUND``), again while that finds a better pose, before it chooses.
 
+    ``rounds`` are the halving rounds before the looking around: ``SEARCH``, or its
+    last rounds from the poses a ``screen`` kept.
+
     Returns ``(poses (k, 4, 4) best first, [(rms, pose)] best first, path of the best
     [(4, 4)], iterations)``.
     """
     problem = (implicit, points, loss, trim, floor)
-    poses, rms, full_rms, paths, iterations = _halve(*problem, poses, [[p] for p in poses], SEARCH)
+    poses, rms, full_rms, paths, iterations = _halve(*problem, poses, [[p] for p in poses], rounds)
     for _ in range(LOOK_AROUND_PASSES):
         rivals = _distinct(poses, rms, EQUALLY_GOOD * rms.min(), kept=RIVALS)
         if len(rivals) < 2:
@@ -345,6 +348,59 @@ class _Stage:
         return pose, total, path, converged
 
 
+SCREEN_ROUNDS = 2  # of ``SEARCH``, done by ``screen``
+
+
+@dataclass
+class Screened:
+    """The first ``SCREEN_ROUNDS`` of a fit's search: ``poses (k, 4, 4)`` best first,
+    ``points (m, 3)`` in the order the fit uses them, ``inliers``, the share of the last
+    round's samples within ``inlier_distance`` of the target at the best pose, and the
+    pose iterations done."""
+
+    poses: np.ndarray
+    points: np.ndarray
+    inliers: float
+    inlier_distance: float
+    iterations: int
+    candidates: int
+
+
+def screen(points, target_mesh, implicit, seed=0, inlier_distance=None):
+    """The cheap first part of ``fit(points, target_mesh)``: the candidate poses and the
+    first ``SCREEN_ROUNDS`` rounds of the search, with its default loss, so that many
+    targets can be compared on a few samples before the best are fitted on
+    (``fit(..., screened=...)`` goes on from there, as a fit would have)."""
+    given = np.asarray(points, dtype=float)
+    points = np.random.default_rng(seed).permutation(given)
+    diagonal = float(np.linalg.norm(np.ptp(target_mesh.vertices, axis=0)))
+    if inlier_distance is None:
+        inlier_distance = INLIER_DISTANCE * diagonal
+    floor = 1e-6 * diagonal
+    starts = candidate_poses(given, target_mesh, points, seed)
+    poses, rms, _, _, iterations = _halve(
+        implicit,
+        points,
+        "truncated",
+        0.0,
+        floor,
+        starts,
+        [[p] for p in starts],
+        SEARCH[:SCREEN_ROUNDS],
+    )
+    order = np.argsort(rms, kind="stable")
+    best, count = poses[order[0]], SEARCH[SCREEN_ROUNDS - 1][1]
+    distances = implicit.side_implicit(points[:count] @ best[:3, :3].T + best[:3, 3])[0]
+    return Screened(
+        poses[order],
+        points,
+        float(np.mean(np.abs(distances) <= inlier_distance)),
+        float(inlier_distance),
+        iterations,
+        len(starts),
+    )
+
+
 def fit(
     part_mesh,
     target_mesh,
@@ -357,6 +413,7 @@ def fit(
     inlier_distance=None,
     min_inliers=MIN_INLIERS,
     retries=POOR_FIT_RETRIES,
+    screened=None,
 ):
     """Fit ``part_mesh`` onto ``target_mesh``; see the module docstring.
 
@@ -379,6 +436,9 @@ def fit(
     retries : a poor fit searches again from other random rotations (``seed + 1``, ...)
         this many times at most; the fit with the most inliers is returned, with the
         iterations and seconds of all searches
+    screened : the ``screen`` of these points onto this target (with this ``seed`` and
+        the default ``loss`` and ``trim``), whose rounds the search then skips; its
+        path starts at the screened poses
 
     The status is ``poor_fit`` below ``min_inliers``, else ``converged`` where the
     refinement stopped by its rule (a step below ``STEP_TOLERANCE``, or ``CLOUD_STEP``
@@ -397,11 +457,14 @@ def fit(
     start = time.perf_counter()
     if implicit is None:
         implicit = PointsImplicit(target_mesh) if cloud_target else MeshImplicit(target_mesh)
-    if isinstance(part_mesh, np.ndarray):
+    if screened is not None:
+        points = screened.points
+    elif isinstance(part_mesh, np.ndarray):
         points = np.asarray(part_mesh, dtype=float)
     else:
         points = part_mesh.sample(int(samples), seed=np.random.default_rng(seed))
-    points = np.random.default_rng(seed).permutation(points)  # any prefix is a fair subset
+    if screened is None:
+        points = np.random.default_rng(seed).permutation(points)  # any prefix is a fair subset
     target_points = target_mesh if cloud_target else target_mesh.vertices
     diagonal = float(np.linalg.norm(np.ptp(target_points, axis=0)))
     if inlier_distance is None:
@@ -409,8 +472,13 @@ def fit(
     if not inlier_distance > 0:
         raise ValueError(f"inlier_distance is a positive length, got {inlier_distance}")
     floor = 1e-6 * diagonal
-    poses = candidate_poses(part_mesh, target_mesh, points, seed)
-    ranked, candidates, path, iterations = search(implicit, points, poses, loss, trim, floor)
+    if screened is None:
+        poses, rounds, iterations = candidate_poses(part_mesh, target_mesh, points, seed), SEARCH, 0
+    else:
+        poses, rounds = screened.poses, SEARCH[SCREEN_ROUNDS:]
+        iterations = screened.iterations
+    ranked, candidates, path, searched = search(implicit, points, poses, loss, trim, floor, rounds)
+    iterations += searched
     pose = ranked[0]
     count = len(points) if method == "newton" else min(len(points), MEDIUM_SAMPLES)
     tolerance = STEP_TOLERANCE
@@ -475,7 +543,7 @@ def fit(
         ambiguous=len(alternatives) > 1,
         alternatives=alternatives if len(alternatives) > 1 else [],
         path=path,
-        candidates=len(poses),
+        candidates=len(poses) if screened is None else screened.candidates,
     )
 
 

@@ -2,34 +2,45 @@
 
 A library is a folder of meshes (``.stl``, ``.obj``, ``.ply``, ``.off``; each named by
 its stem) or a TOML manifest of ``[[parts]]`` with ``name`` and ``mesh`` (relative to
-it). A cheap first pass prunes it by size: a scan, partial or whole, spans at most its
-part's bounding-box diagonal (``SPAN_ABOVE`` for noise) and, seen from anywhere, at
-least ``SPAN_BELOW`` of it. The ``FITS`` parts whose diagonal is nearest to the scan's
-(as a partial scan's ``TYPICAL_SPAN`` of it) are fitted by ``assembly.fit.fit``, the
-scan onto each part's surface (one search each, without the retries of a poor fit, so
-that a scan costs at most ``FITS`` fits), and ranked by the share of scan points on it
-(``inliers``). A partial scan of a short straight lies as well on a long one, so that
-among the parts within ``MARGIN_INLIERS`` of the best share the one whose surface the
-scan covers most comes first (``coverage``: the share of the part's surface samples
-within twice the inlier distance of a scan point). ``unknown`` where the best has fewer
-than ``min_inliers``; ``ambiguous`` where the second of those alike is within
-``MARGIN_COVERAGE`` of the first's coverage; else ``identified``.
+it). A cheap first pass prunes it before any fit:
+
+- by size: a scan lies on its part, so its diameter is at most the part's
+  (``DIAMETER_ABOVE`` for noise), and it is taken to span at least ``DIAMETER_BELOW`` of
+  it (a scan of less is a fragment, not a part);
+- by shape: of the parts left, the ``SCREENS`` whose shape signature
+  (``assembly.signature``: the distribution of local surface variation at radii in
+  absolute units) is nearest to the scan's are screened.
+
+A screen is the first rounds of a fit's search (``assembly.fit.screen``: every
+candidate rotation, on 81 and then 100 scan points); it gives the share of those
+points on the part (``inliers``) and the part's ``coverage`` at its best pose (the
+share of the part's surface samples within twice the inlier distance of a scan point).
+The ``FITS`` best screened go on to the rest of their fit (``fit(..., screened=...)``,
+the same fit as from the start, without the retries of a poor fit), so that a scan
+costs about ``SCREENS`` screens and ``FITS`` fits. Screens and fits are ranked alike
+(``ranked``): by inlier share, except that among the parts within ``MARGIN_INLIERS`` of
+the best share (a partial scan of a short straight lies as well on a long one) the most
+covered comes first. ``unknown`` where the best fit has fewer than ``min_inliers``;
+``ambiguous`` where the second of those alike is within ``MARGIN_COVERAGE`` of the
+first's coverage; else ``identified``. A library part's samples and signature are made
+once per process and mesh (``assembly.part.derived``).
 """
 
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
-import trimesh
 
-from assembly.part import load_mesh
+from assembly.part import derived, load_mesh
+from assembly.signature import HIGH, LOW, diameter, distance, radius_indices, signature
 from assembly.spec.checker import Checker, SpecError, read_toml
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
-SPAN_ABOVE, SPAN_BELOW, TYPICAL_SPAN = 1.1, 0.4, 0.85
-FITS = 4
+DIAMETER_ABOVE, DIAMETER_BELOW = 1.05, 0.6
+SCREENS, FITS = 5, 2
+SIGNATURE_SAMPLES = 4000
 MARGIN_INLIERS, MARGIN_COVERAGE = 0.02, 0.05
-COVERAGE_SAMPLES = 2000
 
 
 def library_of(path):
@@ -59,83 +70,139 @@ def library_of(path):
     return out
 
 
-def span(points):
-    """The diagonal of the bounding box of points ``(n, 3)`` along their principal axes
-    (so that it does not change as they turn)."""
-    centred = points - points.mean(axis=0)
-    axes = np.linalg.eigh(centred.T @ centred)[1]
-    return float(np.linalg.norm(np.ptp(centred @ axes, axis=0)))
+class Described(NamedTuple):
+    """A surface as the first pass sees it: ``points (n, 3)``, their ``diameter`` and
+    their ``signature`` (``assembly.signature``) at ``radii`` indices."""
+
+    points: np.ndarray
+    diameter: float
+    signature: dict
 
 
-def coverage(mesh, world_from_part, points, distance, count=COVERAGE_SAMPLES):
-    """The share of a part's surface (``count`` samples) at a pose that lies within
-    ``distance`` of the scan's points: a longer look-alike is covered less."""
+def described(points, low, high):
+    """``Described`` of points, its signature at radii from ``low`` to ``high`` of its
+    diameter."""
+    size = diameter(points)
+    return Described(points, size, signature(points, radius_indices(low * size, high * size)))
+
+
+def described_part(mesh):
+    """``Described`` of a library part: ``SIGNATURE_SAMPLES`` area-weighted samples, its
+    signature on the radii that are compared (``LOW`` to ``HIGH`` of its diameter)."""
+    points = mesh.sample(SIGNATURE_SAMPLES, seed=np.random.default_rng(0))
+    return described(points, LOW, HIGH)
+
+
+def described_scan(scan):
+    """``Described`` of a scan (points, or a mesh sampled by area), on the radii of
+    every part its size admits."""
+    points = scan
+    if not isinstance(scan, np.ndarray):
+        points = scan.sample(SIGNATURE_SAMPLES, seed=np.random.default_rng(0))
+    return described(points, LOW / DIAMETER_ABOVE, HIGH / DIAMETER_BELOW)
+
+
+def coverage(surface, world_from_part, points, distance):
+    """The share of a part's surface samples ``(s, 3)`` (part frame) that lie, at a
+    pose ``world_from_part (4, 4)``, within ``distance`` of the scan's ``points (n, 3)``:
+    a longer look-alike is covered less."""
     from scipy.spatial import cKDTree
 
-    samples, _ = trimesh.sample.sample_surface(mesh, count, seed=0)
-    placed = samples @ world_from_part[:3, :3].T + world_from_part[:3, 3]
+    placed = surface @ world_from_part[:3, :3].T + world_from_part[:3, 3]
     gaps, _ = cKDTree(points).query(placed, k=1)
     return float(np.mean(gaps <= distance))
 
 
-def candidates(scan_span, spans, fits=FITS):
-    """Indices of the library parts to fit: within the span bounds, nearest first."""
-    spans = np.asarray(spans, dtype=float)
-    inside = (scan_span <= SPAN_ABOVE * spans) & (scan_span >= SPAN_BELOW * spans)
-    order = np.argsort(np.abs(np.log(scan_span / (TYPICAL_SPAN * spans))), kind="stable")
-    return [int(k) for k in order if inside[k]][:fits]
+def candidates(scan, parts, count=SCREENS):
+    """Indices of the ``count`` library parts to screen, nearest signature first: of
+    ``parts`` (``Described``), those whose diameter admits the ``scan``'s (``Described``)."""
+    admitted = [
+        k
+        for k, part in enumerate(parts)
+        if DIAMETER_BELOW * part.diameter <= scan.diameter <= DIAMETER_ABOVE * part.diameter
+    ]
+    gaps = [distance(scan.signature, parts[k].signature) for k in admitted]
+    return [admitted[k] for k in np.argsort(gaps, kind="stable")][:count]
 
 
-def identify(scan, library, k=3, samples=2000, min_inliers=0.5, fits=FITS):
-    """The ranked candidates of a scan (points ``(n, 3)`` or a mesh) against a library
-    ``[(name, mesh path)]``: a report dict (``status``, ``candidates`` with ``part``,
-    ``inliers``, ``rms``, ``pose`` (the part's ``world_from_part`` in the scan's frame),
-    ``status``; the counts of parts pruned and fitted)."""
-    from assembly.fit import fit
+def ranked(entries):
+    """Entries (dicts with ``inliers`` and ``coverage``) best first, and the ones alike:
+    by inlier share, except that among those within ``MARGIN_INLIERS`` of the best share
+    (the parts the scan lies on alike) the most covered comes first."""
+    entries = sorted(entries, key=lambda c: (-c["inliers"], c.get("rms", 0.0)))
+    best_share = entries[0]["inliers"] if entries else 0.0
+    alike = [c for c in entries if best_share - c["inliers"] <= MARGIN_INLIERS]
+    alike.sort(key=lambda c: -c["coverage"])
+    return alike + [c for c in entries if c not in alike], alike
+
+
+def identify(scan, library, k=3, samples=2000, min_inliers=0.5, screens=SCREENS, fits=FITS):
+    """The ranked candidates of a scan (points ``(n, 3)``, or a mesh: ``samples`` of it)
+    against a library ``[(name, mesh path)]``: a report dict (``status``,
+    ``candidates`` with ``part``, ``inliers``, ``coverage``, ``rms``, ``pose`` (the
+    part's ``world_from_part`` in the scan's frame), ``status``; the counts of parts
+    pruned, screened and fitted)."""
+    from assembly.fit import fit, screen
     from assembly.part import implicit_of
 
     began = time.perf_counter()
-    points = scan if isinstance(scan, np.ndarray) else np.asarray(scan.vertices)
+    points = scan
+    if not isinstance(scan, np.ndarray):
+        points = scan.sample(int(samples), seed=np.random.default_rng(0))
     meshes = []
     for _, path in library:
         try:
             meshes.append(load_mesh(path))
         except ValueError as error:
             raise SpecError(path, "mesh", str(error)) from None
-    chosen = candidates(span(points), [span(mesh.vertices) for mesh in meshes], fits)
-    ranked = []
+    parts = [derived(mesh, described_part) for mesh in meshes]
+    chosen = candidates(described_scan(points), parts, screens)
+    screened = []
     for index in chosen:
         mesh = meshes[index]
-        result = fit(scan, mesh, samples=samples, implicit=implicit_of(mesh), min_inliers=0.0)
-        pose = np.linalg.inv(result.world_from_part)
-        ranked.append(
+        first = screen(points, mesh, implicit_of(mesh))
+        pose = np.linalg.inv(first.poses[0])
+        near = 2.0 * first.inlier_distance
+        screened.append(
             {
-                "part": library[index][0],
+                "index": index,
+                "screen": first,
+                "inliers": first.inliers,
+                "coverage": coverage(parts[index].points, pose, points, near),
+            }
+        )
+    results = []
+    for entry in ranked(screened)[0][:fits]:
+        mesh = meshes[entry["index"]]
+        result = fit(
+            points, mesh, implicit=implicit_of(mesh), min_inliers=0.0, screened=entry["screen"]
+        )
+        pose = np.linalg.inv(result.world_from_part)
+        results.append(
+            {
+                "part": library[entry["index"]][0],
                 "inliers": result.inliers,
-                "coverage": coverage(mesh, pose, points, 2.0 * result.inlier_distance),
+                "coverage": coverage(
+                    parts[entry["index"]].points, pose, points, 2.0 * result.inlier_distance
+                ),
                 "rms": result.rms,
                 "pose": pose.tolist(),
                 "status": result.status,
             }
         )
-    ranked.sort(key=lambda c: (-c["inliers"], c["rms"]))
-    best_share = ranked[0]["inliers"] if ranked else 0.0
-    alike = [c for c in ranked if best_share - c["inliers"] <= MARGIN_INLIERS]
-    alike.sort(key=lambda c: -c["coverage"])  # of parts the scan lies on alike, the fullest
-    ranked = alike + [c for c in ranked if c not in alike]
+    results, alike = ranked(results)
     status = "unknown"
-    if ranked and ranked[0]["inliers"] >= min_inliers:
+    if results and results[0]["inliers"] >= min_inliers:
         status = "identified"
-        if len(alike) > 1:
-            best, second = alike[0], alike[1]
-            if best["coverage"] - second["coverage"] <= MARGIN_COVERAGE:
-                status = "ambiguous"
+        if len(alike) > 1 and alike[0]["coverage"] - alike[1]["coverage"] <= MARGIN_COVERAGE:
+            status = "ambiguous"
     return {
         "command": "identify",
         "status": status,
-        "candidates": ranked[:k],
+        "candidates": results[:k],
         "library": len(library),
-        "fitted": len(chosen),
+        "screened": len(chosen),
+        "fitted": len(results),
         "pruned": len(library) - len(chosen),
         "seconds": time.perf_counter() - began,
     }

@@ -12,20 +12,25 @@ import trimesh
 from energies.implicit import MeshImplicit
 from energies.surfaces import unit
 
-_IMPLICITS = {}  # id(mesh) -> (weak reference to the mesh, its MeshImplicit)
+_DERIVED = {}  # (id(mesh), build) -> (weak reference to the mesh, what build made of it)
 _MESHES = {}  # (content digest, suffix) -> mesh, in the order of their last use
 CACHED = 256
 
 
-def implicit_of(mesh):
-    """The signed distance function of a mesh, built on first use and shared by every
-    part that holds the same mesh object (which must then not be modified)."""
-    key = id(mesh)
-    found = _IMPLICITS.get(key)
+def derived(mesh, build):
+    """``build(mesh)``, computed on first use and kept while the mesh object lives, for
+    every caller that holds the same mesh object (which must then not be modified)."""
+    key = (id(mesh), build)
+    found = _DERIVED.get(key)
     if found is None or found[0]() is not mesh:
-        found = (weakref.ref(mesh, lambda _: _IMPLICITS.pop(key, None)), MeshImplicit(mesh))
-        _IMPLICITS[key] = found
+        found = (weakref.ref(mesh, lambda _: _DERIVED.pop(key, None)), build(mesh))
+        _DERIVED[key] = found
     return found[1]
+
+
+def implicit_of(mesh):
+    """The signed distance function of a mesh, built once per mesh object (``derived``)."""
+    return derived(mesh, MeshImplicit)
 
 
 class Port(NamedTuple):

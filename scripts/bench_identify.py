@@ -8,8 +8,10 @@ their longest axis by 1.3 or 0.75 (the 250 mm straight beside the 100 and 500 mm
 is a look-alike already). Each source gets ``--scans`` partial noisy scans (a slab of
 20 to 40% cut away, noise of 0.2% of the diagonal, turned and moved, as points), each
 identified by ``assembly.identify.identify``. Printed: the top-1 share, each wrong
-answer (true -> found), the statuses, and, against a library of ``--large`` parts, the
-cost of a scan over that of its one right fit (median and largest).
+answer (true -> found), the statuses, the runner-up of each scan with the winner's lead
+(the confusion between look-alikes), and, against a library of ``--large`` parts, the
+time of the first pass over it (once per process) and the cost of a scan over that of
+its one right fit (median and largest).
 """
 
 import argparse
@@ -26,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from assembly.fit import fit  # noqa: E402
-from assembly.identify import identify  # noqa: E402
+from assembly.identify import described_part, identify  # noqa: E402
 from assembly.part import implicit_of, load_mesh  # noqa: E402
 from scripts.bench_batch import partial_scan, sources  # noqa: E402
 
@@ -77,14 +79,23 @@ def main():
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
         library = build_library(folder / "library", args.distractors)
-        answers, statuses = [], Counter()
+        answers, statuses, runners = [], Counter(), {}
         for path in sources():
             mesh = load_mesh(path)
             for _ in range(args.scans):
                 found = identify(partial_scan(mesh, rng), library, k=3, samples=args.samples)
-                best = found["candidates"][0]["part"] if found["candidates"] else None
-                answers.append((path.stem, best))
+                named = [c["part"] for c in found["candidates"]]
+                answers.append((path.stem, named[0] if named else None))
                 statuses[found["status"]] += 1
+                if len(named) > 1:
+                    first, second = found["candidates"][:2]
+                    runners.setdefault(path.stem, []).append(
+                        (
+                            second["part"],
+                            first["inliers"] - second["inliers"],
+                            first["coverage"] - second["coverage"],
+                        )
+                    )
         right = sum(truth == best for truth, best in answers)
         print(f"library: {len(library)} parts; scans: {len(answers)}")
         print(f"top-1: {right}/{len(answers)} = {right / len(answers):.1%}")
@@ -92,7 +103,17 @@ def main():
         for truth, best in answers:
             if truth != best:
                 print(f"  wrong: {truth} -> {best}")
+        print("runner-up of each scan (its part: the first's lead in inliers, in coverage):")
+        for truth, seconds in runners.items():
+            print(f"  {truth}: " + "; ".join(f"{p} ({a:+.2f}, {c:+.2f})" for p, a, c in seconds))
         large = build_library(folder / "large", args.large - len(sources()))
+        began = time.perf_counter()
+        for _, path in large:
+            described_part(load_mesh(path))  # as a fresh process would, once
+        print(
+            f"first pass of {len(large)} parts, once per process: "
+            f"{time.perf_counter() - began:.1f} s"
+        )
         ratios = []
         for path in sources()[:: max(1, len(sources()) // 5)]:
             mesh = load_mesh(path)

@@ -159,3 +159,23 @@ def test_a_bad_manifest_gives_one_line_and_runs_nothing(tmp_path, text, where):
     status, out, err = assemble("batch", path, "-o", tmp_path / "out")
     assert status == 2 and err.count("\n") == 1 and f": {where}:" in err, err
     assert not (tmp_path / "out").exists()
+
+
+def worker_settings():
+    import dask
+
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_"), dask.config.get(
+        "distributed.worker.profile.enabled"
+    )
+
+
+def test_the_workers_a_batch_starts_run_without_the_profiler_and_trimming():
+    import dask
+    from dask.distributed import Client, LocalCluster
+
+    from assembly.batch import lean_workers
+
+    with dask.config.set(lean_workers()):
+        cluster = LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None)
+    with cluster, Client(cluster) as client:
+        assert client.submit(worker_settings).result() == (None, False)

@@ -13,6 +13,7 @@ from assembly.fit import (
     fit,
     polish_many,
     pose_error,
+    screen,
 )
 from assembly.part import load_mesh
 from energies.implicit import MeshImplicit
@@ -193,3 +194,16 @@ def test_distinct_keeps_the_best_of_each_group_of_nearly_equal_poses():
     np.testing.assert_array_equal(_distinct(poses, rms, np.inf, 0.5), [1, 3, 4])
     np.testing.assert_array_equal(_distinct(poses, rms, 5.0, 0.5, kept=1), [1])
     np.testing.assert_array_equal(_distinct(poses, rms, 2.6, 45.0), [1])
+
+
+def test_a_fit_that_goes_on_from_its_screen_is_the_fit():
+    mesh = load_mesh(MESHES / "elbow_90.stl")
+    rng = np.random.default_rng(3)
+    points = mesh.sample(1500, seed=rng) @ exp(rng.normal(size=3)).T + 40.0
+    implicit = MeshImplicit(mesh)
+    whole = fit(points, mesh, implicit=implicit)
+    screened = screen(points, mesh, implicit)
+    assert screened.inliers > 0.9 and screened.poses.shape[1:] == (4, 4)
+    resumed = fit(points, mesh, implicit=implicit, screened=screened)
+    assert np.array_equal(resumed.world_from_part, whole.world_from_part)
+    assert resumed.iterations == whole.iterations and resumed.status == whole.status

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from assembly.identify import candidates, span
+from assembly.identify import candidates, described, described_part, described_scan
 from assembly.part import load_mesh
+from assembly.signature import HIGH, LOW, distance
 
 from .cli_helpers import MESHES, assemble
 
@@ -48,7 +49,7 @@ def test_a_partial_noisy_scan_is_its_part_and_not_a_look_alike(tmp_path, stem):
     status, output, report = identified(tmp_path, scan_of(stem, tmp_path / "scan.npy"), folder)
     assert status == 0 and report["status"] == "identified", output
     assert report["candidates"][0]["part"] == stem
-    assert report["fitted"] <= 4 and report["pruned"] >= 1
+    assert report["fitted"] <= 2 and report["screened"] <= 5 and report["pruned"] >= 0
     pose = np.asarray(report["candidates"][0]["pose"])
     assert np.allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-6)
 
@@ -70,13 +71,32 @@ def test_two_copies_of_one_part_are_ambiguous(tmp_path):
     assert {c["part"] for c in report["candidates"][:2]} == {"elbow_90", "elbow_90_copy"}
 
 
-def test_the_size_pass_keeps_the_parts_a_scan_could_be_part_of():
-    spans = [100.0, 250.0, 500.0, 1000.0]
-    assert candidates(240.0, spans) == [1, 2]  # a whole 250, or a part of the 500
-    assert candidates(2000.0, spans) == []
-    points = np.random.default_rng(0).normal(size=(500, 3)) * [10.0, 2.0, 1.0]
+def test_the_first_pass_admits_by_diameter_and_orders_by_signature(tmp_path):
+    pipe = load_mesh(MESHES / "pipe_straight_250.stl")
+    variants = []
+    for scale in ([1.0, 1.0, 1.15], 1.1, [1.0, 1.0, 2.5], 1.25):  # the pipe's axis is z
+        variants.append(pipe.copy())
+        variants[-1].apply_scale(scale)
+    parts = [described_part(mesh) for mesh in [pipe, *variants]]
+    scan = described_scan(np.load(scan_of("pipe_straight_250", tmp_path / "scan.npy")))
+    # the pipe 2.5 times as long is more than the scan could span; a larger radius
+    # shows in the signature, a longer pipe does not
+    assert candidates(scan, parts) == [0, 1, 2, 4]
+    tiny = described_scan(np.random.default_rng(0).normal(size=(500, 3)))
+    assert candidates(tiny, parts) == []
+
+
+def test_a_signature_does_not_turn_with_the_surface():
+    points = load_mesh(MESHES / "elbow_90.stl").sample(3000, seed=np.random.default_rng(0))
     turn = trimesh.transformations.random_rotation_matrix(np.random.default_rng(1).random(3))
-    assert span(points) == pytest.approx(span(points @ turn[:3, :3].T))
+    moved = points @ turn[:3, :3].T + 1000.0
+    a, b = described_part_points(points), described_part_points(moved)
+    assert a.diameter == pytest.approx(b.diameter, rel=0.05)
+    assert distance(a.signature, b.signature) < 0.05
+
+
+def described_part_points(points):
+    return described(points, LOW, HIGH)
 
 
 def test_a_bad_library_gives_one_line(tmp_path):
