@@ -1,7 +1,8 @@
 """The ``assemble`` command: run, check, view and demo (see SPEC.md).
 
 Exit status: 0 converged, 1 solved with some constraint unsatisfied, 2 bad input
-(one line ``error: <file>: <where>: <what>`` on stderr, nothing written).
+(one line ``error: <file>: <where>: <what>`` on stderr, nothing written), 3 an internal
+error (one line; ``--debug`` shows the traceback), 130 interrupted (``main``).
 """
 
 import argparse
@@ -9,19 +10,29 @@ import contextlib
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from assembly.analysis import NotFactored, diagnose, unconnected
 from assembly.cutlist import BOM_COLUMNS, CUTLIST_COLUMNS, bill_of_materials, csv_text, cutlist
-from assembly.outputs import fresh_folder, poses_json, report_json, write_atomic, write_outputs
+from assembly.limits import MAX_ITERATIONS, MAX_SAMPLES, file_problem
+from assembly.outputs import (
+    WRITTEN,
+    fresh_folder,
+    poses_json,
+    report_json,
+    write_atomic,
+    write_outputs,
+)
 from assembly.pcf import pcf_text
 from assembly.rounding import solve_rounded, solved_parts
 from assembly.snap import TWIST_STEP_DEG, snap_mates, unmatched_ports
 from assembly.solvers import get_solver, method_names
 from assembly.solvers.nlopt_adapter import NloptSolver
 from assembly.spec import SpecError, build_problem, load_spec
+from assembly.spec.checker import shown_path
 from assembly.viz import VIEWS
 
 MESHES = Path(__file__).resolve().parents[1] / "meshes"
@@ -599,8 +610,9 @@ def _surface_file(path):
     """A mesh, or the ``Cloud`` of a point-cloud file; a SpecError where it is neither."""
     from assembly.scans import load_surface
 
-    if not Path(path).is_file():
-        raise SpecError(path, "mesh", "file not found")
+    problem = file_problem(path)
+    if problem:
+        raise SpecError(path, "mesh", problem)
     try:
         return load_surface(path)
     except Exception as error:  # trimesh and numpy raise many kinds on a corrupt file
@@ -634,8 +646,8 @@ def command_fit(args):
         get_solver(args.method)
     except ValueError as error:
         raise SpecError(args.part, "--method", str(error)) from None
-    if not args.samples > 0:
-        raise SpecError(args.part, "--samples", f"expected a positive number, got {args.samples}")
+    if not 0 < args.samples <= MAX_SAMPLES:
+        raise SpecError(args.part, "--samples", f"expected 1 to {MAX_SAMPLES}, got {args.samples}")
     if args.inlier_distance is not None and not 0 < args.inlier_distance < np.inf:
         raise SpecError(
             args.part,
@@ -754,9 +766,11 @@ def command_spacetime(args):
     from assembly.spacetime_spec import load_spacetime
 
     problem = load_spacetime(args.spec)
-    if not args.max_iterations > 0:
+    if not 0 < args.max_iterations <= MAX_ITERATIONS:
         raise SpecError(
-            args.spec, "--max-iterations", f"expected a positive number, got {args.max_iterations}"
+            args.spec,
+            "--max-iterations",
+            f"expected 1 to {MAX_ITERATIONS}, got {args.max_iterations}",
         )
     if problem.spheres or problem.meshes:
         trajectory = solve_best(problem, max_iterations=args.max_iterations)
@@ -858,8 +872,8 @@ def command_identify(args):
 
     if not args.k > 0:
         raise SpecError(args.scan, "-k", f"expected a positive number, got {args.k}")
-    if not args.samples > 0:
-        raise SpecError(args.scan, "--samples", f"expected a positive number, got {args.samples}")
+    if not 0 < args.samples <= MAX_SAMPLES:
+        raise SpecError(args.scan, "--samples", f"expected 1 to {MAX_SAMPLES}, got {args.samples}")
     scan = _surface_file(args.scan)
     library = library_of(args.library)
     report = identify(
@@ -1117,19 +1131,75 @@ COMMANDS = {
 }
 
 
+INPUTS = ("spec", "part", "target", "scan", "library", "manifest")
+
+
+def check_inputs_survive(args):
+    """A SpecError where writing into ``args.output`` would overwrite or clear an input:
+    a file of ``WRITTEN``'s names in it, or the folder itself (a run's outputs read by
+    ``motion``)."""
+    if not isinstance(getattr(args, "output", None), (str, Path)) or not str(args.output):
+        return
+    try:
+        out = Path(args.output).resolve()
+        for name in INPUTS:
+            given = getattr(args, name, None)
+            if given is None:
+                continue
+            found = Path(given).resolve()
+            if found == out or (found.parent == out and found.name in WRITTEN):
+                raise SpecError(
+                    given, "-o", f"writing into {args.output} would overwrite this input"
+                )
+    except (OSError, RuntimeError, ValueError):  # a path that cannot be resolved: its command says
+        return
+
+
 def main(argv=None):
+    """The command's exit status: 0 done, 1 done but not converged (or not identified),
+    2 bad input (one ``error:`` line), 3 an internal error (one line; ``--debug`` shows
+    its traceback), 130 interrupted."""
     args = parser().parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
+        with warnings.catch_warnings():
+            if not args.debug:
+                warnings.simplefilter("ignore")
+            check_inputs_survive(args)
+            return COMMANDS[args.command](args)
     except SpecError as error:
         if args.debug:
             raise
         print(f"error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print("interrupted", file=sys.stderr)
+        return 130
+    except OSError as error:  # a disk that is full or read-only while writing
+        if args.debug:
+            raise
+        where = shown_path(error.filename) if error.filename else "output"
+        print(f"error: {where}: cannot write: {error.strerror or error}", file=sys.stderr)
+        return 2
+    except Exception as error:  # noqa: BLE001 - one line, never a traceback, for any fault
+        if args.debug:
+            raise
+        text = " ".join(str(error).split())[:200]
+        print(
+            f"error: internal error: {type(error).__name__}: {text} "
+            "(rerun with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return 3
 
 
 def entry():
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)
 
 
 if __name__ == "__main__":

@@ -32,9 +32,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from assembly.limits import file_problem
 from assembly.part import derived, load_mesh
 from assembly.signature import HIGH, LOW, diameter, distance, radius_indices, signature
-from assembly.spec.checker import Checker, SpecError, read_toml
+from assembly.spec.checker import Checker, SpecError, read_toml, shown_path
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
 DIAMETER_ABOVE, DIAMETER_BELOW = 1.05, 0.6
@@ -64,8 +65,9 @@ def library_of(path):
         if not isinstance(entry.get("name"), str) or not isinstance(entry.get("mesh"), str):
             check.fail(f"parts[{k}]", "a library part has a name and a mesh file")
         mesh = path.parent / entry["mesh"]
-        if not mesh.is_file():
-            check.fail(f"parts[{k}].mesh", f"file not found: {entry['mesh']}")
+        problem = file_problem(mesh)
+        if problem:
+            check.fail(f"parts[{k}].mesh", f"{problem}: {shown_path(entry['mesh'])}")
         out.append((entry["name"], mesh))
     return out
 

@@ -8,6 +8,7 @@ graph costs tens of microseconds a node, too much for 100,000 parts.
 """
 
 import json
+import math
 import os
 import struct
 import tempfile
@@ -39,16 +40,43 @@ def poses_json(names, world_from_part):
     """``{"part": 4x4 list}`` text of ``world_from_part (P, 4, 4)``, a part per line."""
     if not names:
         return "{}\n"
-    matrices = json.dumps(np.asarray(world_from_part, dtype=float).tolist())
+    matrices = json.dumps(np.asarray(world_from_part, dtype=float).tolist(), allow_nan=False)
     rows = matrices[3:-3].split("]], [[")  # one C call; numbers hold no brackets
     body = ",\n".join(map("  {}: [[{}]]".format, map(json.dumps, names), rows))
     return "{\n" + body + "\n}\n"
 
 
 def report_json(report):
-    """The report as JSON text, a top-level key per line."""
-    body = ",\n".join(f"  {json.dumps(key)}: {json.dumps(value)}" for key, value in report.items())
+    """The report as standard JSON text, a top-level key per line. A number that is not
+    finite is written as ``null``, and its place listed under ``non_finite``."""
+    places = []
+    report = {key: _finite(value, key, places) for key, value in report.items()}
+    if places:
+        report["non_finite"] = places
+    body = ",\n".join(
+        f"  {json.dumps(key)}: {json.dumps(value, allow_nan=False)}"
+        for key, value in report.items()
+    )
     return "{\n" + body + "\n}\n"
+
+
+def _finite(value, where, places):
+    """``value`` with each non-finite number replaced by ``None`` (its place appended to
+    ``places``); numpy scalars and arrays become Python numbers and lists."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    elif isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        if math.isfinite(value):
+            return value
+        places.append(where)
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v, f"{where}.{k}", places) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v, f"{where}[{i}]", places) for i, v in enumerate(value)]
+    return value
 
 
 def _padded(data, fill):

@@ -9,6 +9,7 @@ from typing import NamedTuple
 import numpy as np
 import trimesh
 
+from assembly.limits import MAX_MAGNITUDE, file_problem
 from energies.implicit import MeshImplicit
 from energies.surfaces import unit
 
@@ -120,21 +121,42 @@ class Part:
 
 
 def load_mesh(path):
-    """A triangle mesh from any format trimesh reads; raises ValueError when it has no faces.
+    """A triangle mesh from any format trimesh reads; raises ValueError where it has no
+    faces, a coordinate that is not finite or beyond ``MAX_MAGNITUDE``, or no face of
+    nonzero area (``checked_mesh``).
 
     Files of the same content (and kind) give the same mesh object, read once per
     process (the last ``CACHED`` of them), so that its distance tree is built once too:
     a batch's worker reads a library's meshes once for all its jobs.
     """
     path = Path(path)
+    problem = file_problem(path)
+    if problem:
+        raise ValueError(problem)
     key = (hashlib.sha1(path.read_bytes()).hexdigest(), path.suffix.lower())
     if key in _MESHES:
         _MESHES[key] = _MESHES.pop(key)  # the most recently used last
         return _MESHES[key]
-    mesh = trimesh.load(path, force="mesh", process=True)
+    mesh = trimesh.load(path, force="mesh", process=False)
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError("the file holds no triangles")
+    mesh = checked_mesh(mesh)
+    mesh.process()
     _MESHES[key] = mesh
     while len(_MESHES) > CACHED:
         _MESHES.pop(next(iter(_MESHES)))
+    return mesh
+
+
+def checked_mesh(mesh):
+    """The mesh, where the solvers can take it; ValueError otherwise. (trimesh would
+    drop the faces of a vertex that is not finite and go on.)"""
+    vertices = np.asarray(mesh.vertices)
+    if not np.isfinite(vertices).all():
+        raise ValueError("a vertex coordinate is not a finite number")
+    if np.abs(vertices).max() > MAX_MAGNITUDE:
+        raise ValueError(f"a vertex coordinate is beyond {MAX_MAGNITUDE:.0e}")
+    size = float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    if not (mesh.area_faces > (1e-9 * size) ** 2).any():
+        raise ValueError("every face has zero area")
     return mesh

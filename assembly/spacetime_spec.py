@@ -4,9 +4,11 @@ from pathlib import Path
 
 import numpy as np
 
+from assembly.limits import MAX_TIME_SAMPLES, file_problem
 from assembly.part import load_mesh
 from assembly.spacetime import Particle
 from assembly.spec import Checker, read_toml, suggestion
+from assembly.spec.checker import shown_path
 from energies.implicit import MeshImplicit
 
 CONSTRAINT_KEYS = {
@@ -40,7 +42,13 @@ def load_spacetime(path):
         gravity=tuple(check.vector(particle.get("gravity", [0.0, 0.0, -9.81]), "particle.gravity")),
         start=check.number(span.get("start", 0.0), "time.start"),
         end=check.number(span.get("end", 1.0), "time.end"),
-        samples=check.number(span.get("samples", 101), "time.samples", positive=True, integer=True),
+        samples=check.number(
+            span.get("samples", 101),
+            "time.samples",
+            positive=True,
+            integer=True,
+            limit=MAX_TIME_SAMPLES,
+        ),
     )
     if problem.end <= problem.start:
         check.fail("time.end", f"must be after time.start ({problem.start})")
@@ -89,8 +97,9 @@ def _constraint(check, problem, path, entry, where):
         if not isinstance(entry["mesh"], str):
             check.fail(f"{where}.mesh", "expected a file name")
         mesh_path = path.parent / entry["mesh"]
-        if not mesh_path.is_file():
-            check.fail(f"{where}.mesh", f"file not found: {entry['mesh']}")
+        problem = file_problem(mesh_path)
+        if problem:
+            check.fail(f"{where}.mesh", f"{problem}: {shown_path(entry['mesh'])}")
         try:
             mesh = load_mesh(mesh_path)
         except Exception as error:  # trimesh raises many kinds on a corrupt file

@@ -9,13 +9,23 @@ from pathlib import Path
 import numpy as np
 import rtoml
 
+from assembly.limits import MAX_MAGNITUDE, MAX_NESTING, MAX_SPEC_BYTES, file_problem
+
 
 class SpecError(Exception):
     """A bad input: ``file: where: what``."""
 
     def __init__(self, file, where, what):
+        file = shown_path(file)
         super().__init__(f"{file}: {where}: {what}")
-        self.file, self.where, self.what = str(file), where, what
+        self.file, self.where, self.what = file, where, what
+
+
+def shown_path(path):
+    """A path as an error line shows it: a NUL byte as ``\\0``, a name of more than 120
+    characters cut in its middle."""
+    text = str(path).replace("\x00", "\\0")
+    return text if len(text) <= 120 else f"{text[:60]}...{text[-40:]}"
 
 
 def suggestion(word, choices):
@@ -37,21 +47,26 @@ class Checker:
     def fail(self, where, what):
         raise SpecError(self.path, where, what)
 
-    def number(self, value, where, positive=False, integer=False):
+    def number(self, value, where, positive=False, integer=False, limit=MAX_MAGNITUDE):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(where, f"expected a number, got {show(value)}")
         if not math.isfinite(value):
             self.fail(where, f"expected a finite number, got {value}")
+        if abs(value) > limit:
+            self.fail(where, f"expected at most {limit:.0e} in size, got {value:.3g}")
         if integer and not isinstance(value, int):
             self.fail(where, f"expected a whole number, got {value}")
         if positive and value <= 0:
             self.fail(where, f"expected a positive number, got {value}")
         return value
 
-    def vector(self, value, where, nonzero=False):
+    def vector(self, value, where, nonzero=False, limit=MAX_MAGNITUDE):
         if not isinstance(value, list) or len(value) != 3:
             self.fail(where, f"expected a list of 3 numbers, got {show(value)}")
-        out = np.array([self.number(x, f"{where}[{i}]") for i, x in enumerate(value)], dtype=float)
+        out = np.array(
+            [self.number(x, f"{where}[{i}]", limit=limit) for i, x in enumerate(value)],
+            dtype=float,
+        )
         if nonzero and np.linalg.norm(out) < 1e-12:
             self.fail(where, "a direction must not have zero length")
         return out
@@ -77,31 +92,50 @@ class Checker:
             )
 
 
+def nesting(value, depth=0):
+    """The depth of arrays and tables within each other in a parsed document, up to
+    ``MAX_NESTING + 1``."""
+    if depth > MAX_NESTING or not isinstance(value, (list, dict)):
+        return depth
+    items = value.values() if isinstance(value, dict) else value
+    return max((nesting(item, depth + 1) for item in items), default=depth + 1)
+
+
 def read_toml(path):
     """The TOML document of a file; a SpecError with its line when it does not parse.
 
     rtoml (compiled) reads it, ten times faster than ``tomllib`` on large specs; a file
-    it refuses is read again by ``tomllib`` for the message.
+    it refuses is read again by ``tomllib`` for the message. A document nested deeper
+    than ``MAX_NESTING`` is refused.
     """
     path = Path(path)
+    problem = file_problem(path, MAX_SPEC_BYTES)
+    if problem:
+        raise SpecError(path, "file", problem)
     try:
         text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise SpecError(path, "file", "not found") from None
     except (OSError, UnicodeDecodeError) as error:
         raise SpecError(path, "file", f"cannot read: {error}") from None
     try:
-        return rtoml.loads(text)
+        document = rtoml.loads(text)
     except rtoml.TomlParsingError:
-        pass
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        message = str(error)
-        found = re.search(r"\(at line (\d+), column (\d+)\)", message)
-        where = f"line {found.group(1)}" if found else "file"
-        what = re.sub(r"\s*\(at line.*\)", "", message)
-        twice = re.match(r"Cannot declare \('parts', '([^']+)'\) twice", what)
-        if twice:
-            what = f"part {twice.group(1)!r} is declared twice (part names must be unique)"
-        raise SpecError(path, where, f"invalid TOML: {what}") from None
+        document = None
+    except RecursionError:
+        raise SpecError(path, "file", f"nested deeper than {MAX_NESTING}") from None
+    if document is None:
+        try:
+            document = tomllib.loads(text)
+        except RecursionError:
+            raise SpecError(path, "file", f"nested deeper than {MAX_NESTING}") from None
+        except tomllib.TOMLDecodeError as error:
+            message = str(error)
+            found = re.search(r"\(at line (\d+), column (\d+)\)", message)
+            where = f"line {found.group(1)}" if found else "file"
+            what = re.sub(r"\s*\(at line.*\)", "", message)
+            twice = re.match(r"Cannot declare \('parts', '([^']+)'\) twice", what)
+            if twice:
+                what = f"part {twice.group(1)!r} is declared twice (part names must be unique)"
+            raise SpecError(path, where, f"invalid TOML: {what}") from None
+    if nesting(document) > MAX_NESTING:
+        raise SpecError(path, "file", f"nested deeper than {MAX_NESTING}")
+    return document

@@ -18,11 +18,12 @@ from typing import NamedTuple
 import numpy as np
 
 from assembly.generated import make, shape_of
+from assembly.limits import MAX_DEGREES, MAX_ITERATIONS, MAX_MAGNITUDE, file_problem
 from assembly.parameters import Parameter
 from assembly.part import Part, Port, load_mesh
 from assembly.ports import find_ports
 from assembly.problem import check_rigid
-from assembly.spec.checker import Checker, read_toml, show, suggestion
+from assembly.spec.checker import Checker, read_toml, show, shown_path, suggestion
 from energies.registry import ENERGIES, Invalid
 from energies.rotations import exp
 from energies.surfaces import SURFACES, scaled
@@ -184,9 +185,10 @@ class _Meshes:
 
     def _load(self, name, where):
         check = self.check
-        path = (self.base / name).resolve()
-        if not path.is_file():
-            check.fail(where, f"file not found: {name}")
+        path = self.base / name
+        problem = file_problem(path)
+        if problem:
+            check.fail(where, f"{problem}: {shown_path(name)}")
         try:
             mesh = load_mesh(path)
         except ValueError as error:
@@ -239,7 +241,8 @@ def _pose_arrays(check, tables, names):
         zero = [0.0, 0.0, 0.0]
         for key in ("position", "rotation"):
             raw = [tables[i].get(key, zero) for i in vectors]
-            values = _numbers(check, raw, (3,), [f"parts.{names[i]}.{key}" for i in vectors])
+            limit = MAX_MAGNITUDE if key == "position" else MAX_DEGREES
+            values = _numbers(check, raw, (3,), [f"parts.{names[i]}.{key}" for i in vectors], limit)
             if key == "position":
                 out[vectors, :3, 3] = values
             else:
@@ -247,8 +250,9 @@ def _pose_arrays(check, tables, names):
     return out
 
 
-def _numbers(check, raw, shape, wheres):
-    """Lists of numbers of one shape as a float array ``(k, *shape)``, or the first error."""
+def _numbers(check, raw, shape, wheres, limit=MAX_MAGNITUDE):
+    """Lists of numbers of one shape, each at most ``limit`` in size, as a float array
+    ``(k, *shape)``, or the first error."""
     flat = raw
     for _ in shape:
         flat = list(itertools.chain.from_iterable(x if isinstance(x, list) else [x] for x in flat))
@@ -257,6 +261,7 @@ def _numbers(check, raw, shape, wheres):
         fine = (
             array.shape == (len(raw), *shape)
             and bool(np.isfinite(array).all())
+            and bool(np.abs(array).max(initial=0.0) <= limit)
             and bool not in set(map(type, flat))
         )
     except (TypeError, ValueError):
@@ -265,7 +270,7 @@ def _numbers(check, raw, shape, wheres):
         return array
     for value, where in zip(raw, wheres, strict=True):
         if shape == (3,):
-            check.vector(value, where)
+            check.vector(value, where, limit=limit)
             continue
         if not (
             isinstance(value, list)
@@ -476,7 +481,13 @@ def load_spec(path):
     if "tolerance" in solver:
         check.number(solver["tolerance"], "solver.tolerance", positive=True)
     if "max_iterations" in solver:
-        check.number(solver["max_iterations"], "solver.max_iterations", positive=True, integer=True)
+        check.number(
+            solver["max_iterations"],
+            "solver.max_iterations",
+            positive=True,
+            integer=True,
+            limit=MAX_ITERATIONS,
+        )
     if "snap" in solver and check.number(solver["snap"], "solver.snap") < 0:
         check.fail("solver.snap", f"expected a distance of 0 or more, got {solver['snap']}")
     if "snap_twist" in solver:
