@@ -8,6 +8,7 @@ error (one line; ``--debug`` shows the traceback), 130 interrupted (``main``).
 import argparse
 import contextlib
 import json
+import math
 import sys
 import time
 import warnings
@@ -17,7 +18,7 @@ import numpy as np
 
 from assembly.analysis import NotFactored, diagnose, unconnected
 from assembly.cutlist import BOM_COLUMNS, CUTLIST_COLUMNS, bill_of_materials, csv_text, cutlist
-from assembly.limits import MAX_ITERATIONS, MAX_SAMPLES, file_problem
+from assembly.limits import MAX_ITERATIONS, MAX_MAGNITUDE, MAX_SAMPLES, file_problem
 from assembly.outputs import (
     WRITTEN,
     fresh_folder,
@@ -423,6 +424,13 @@ def command_run(args, render_default=False, animate_default=False, labels_defaul
     options = {"tolerance": tolerance, "callback": _progress(sys.stderr)}
     if "max_iterations" in spec.solver:
         options["max_iterations"] = int(spec.solver["max_iterations"])
+    seconds = args.max_seconds if args.max_seconds is not None else spec.solver.get("max_seconds")
+    if seconds is not None:
+        if not (math.isfinite(seconds) and 0 < seconds <= MAX_MAGNITUDE):
+            raise SpecError(
+                args.spec, "--max-seconds", f"expected a positive number, got {seconds}"
+            )
+        options["max_seconds"] = float(seconds)
     with stages(f"solved ({method})"):
         rounding = solve_rounded(problem, method, residual_limit(tolerance), **options)
     result, problem = rounding.result, rounding.problem
@@ -1004,7 +1012,7 @@ def command_demo(args):
     """The shipped demos: ``loop`` (the pipe loop, rendered and animated) and ``closure``
     (a rolling offset cut to length, rendered with its cut lengths)."""
     args.spec = MESHES / DEMOS[args.demo]
-    for name in ("method", "snap"):
+    for name in ("method", "snap", "max_seconds"):
         setattr(args, name, None)
     args.json = args.render = args.animate = False
     shown = not args.no_render
@@ -1039,6 +1047,9 @@ def parser():
         p.add_argument("spec", type=Path)
         p.add_argument("--method", help=f"one of {', '.join(method_names())}")
         p.add_argument("--snap", type=float, help="mate nearby opposed ports within this distance")
+    run.add_argument(
+        "--max-seconds", type=float, help="end each solve past this time, with its best state"
+    )
     _outputs(run, "assembly.png", "assembly.gif")
     _pictures(run)
     fit = sub.add_parser(

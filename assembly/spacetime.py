@@ -229,7 +229,10 @@ def straight_start(problem):
     times = np.linspace(problem.start, problem.end, problem.samples)
     if not problem.positions:
         return np.zeros((problem.samples, DIM))
-    known = sorted((problem.index(t), np.asarray(v, dtype=float)) for t, v in problem.positions)
+    known = sorted(
+        ((problem.index(t), np.asarray(v, dtype=float)) for t, v in problem.positions),
+        key=lambda entry: entry[0],
+    )
     at = np.array([times[i] for i, _ in known])
     values = np.array([v for _, v in known])
     return np.stack([np.interp(times, at, values[:, d]) for d in range(DIM)], axis=1)

@@ -8,7 +8,7 @@ from assembly.limits import MAX_TIME_SAMPLES, file_problem
 from assembly.part import load_mesh
 from assembly.spacetime import Particle
 from assembly.spec import Checker, read_toml, suggestion
-from assembly.spec.checker import shown_path
+from assembly.spec.checker import show, shown_path
 from energies.implicit import MeshImplicit
 
 CONSTRAINT_KEYS = {
@@ -65,10 +65,10 @@ def load_spacetime(path):
 def _constraint(check, problem, path, entry, where):
     check.table(entry, where)
     kind = entry.get("type")
-    if kind not in CONSTRAINT_KEYS:
+    if not isinstance(kind, str) or kind not in CONSTRAINT_KEYS:
         check.fail(
             f"{where}.type",
-            f"unknown constraint type {kind!r}{suggestion(kind, CONSTRAINT_KEYS)} "
+            f"unknown constraint type {show(kind)}{suggestion(kind, CONSTRAINT_KEYS)} "
             f"(known: {', '.join(CONSTRAINT_KEYS)})",
         )
     check.keys(entry, CONSTRAINT_KEYS[kind] | {"type"}, where)

@@ -4,9 +4,11 @@
 algorithm. Shared options, honoured by every method: ``tolerance`` (energy, 1e-10),
 ``max_iterations`` (200), ``gradient_tolerance`` (1e-12), ``step_tolerance`` (1e-14),
 ``stationary_tolerance`` (1e-6), ``constraint_tolerance`` (1e-10), ``max_escapes``
-(stationary points to leave, 4) and ``callback`` (called with every ``Iteration``; a
-true return stops the run); ``base.stopping_test`` and ``base.stalled`` say how they
-are read. Each method documents its own.
+(stationary points to leave, 4), ``max_seconds`` (none; past it the run ends with its
+best state, ``Termination.TIME_LIMIT``, nlopt's global algorithms included) and
+``callback`` (called with every ``Iteration``; a true return stops the run);
+``base.stopping_test`` and ``base.stalled`` say how they are read. Each method
+documents its own.
 """
 
 import difflib

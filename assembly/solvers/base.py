@@ -28,6 +28,7 @@ DEFAULTS = {
     "constraint_tolerance": 1e-10,
     "stationary_tolerance": 1e-6,
     "max_escapes": 4,
+    "max_seconds": None,
     "callback": None,
 }
 
@@ -176,6 +177,11 @@ def stalled(problem, iterate, termination, message, options):
 LEAVABLE = (Termination.STATIONARY, Termination.SMALL_STEP)
 
 
+def past_time_limit(options):
+    """The stop of a run that reached ``max_seconds``."""
+    return Termination.TIME_LIMIT, f"stopped at the time limit of {options['max_seconds']:g} s"
+
+
 def run(solver, problem, state=None, **options):
     """Minimize with ``solver`` from ``state`` (the problem's start by default).
 
@@ -199,8 +205,11 @@ def run(solver, problem, state=None, **options):
     rng = np.random.default_rng(0)
     escapes, iterations = 0, 0
     callback = options["callback"]
+    deadline = None if options["max_seconds"] is None else start + options["max_seconds"]
     while True:
         reason = stopping_test(counted, iterate, iterations, options)
+        if reason is None and deadline is not None and time.perf_counter() >= deadline:
+            reason = past_time_limit(options)
         if reason is None:
             try:
                 iterate = solver.update(counted, iterate, options)

@@ -18,6 +18,7 @@ from assembly.solvers.base import (
     Counted,
     finish,
     options_with_defaults,
+    past_time_limit,
     record,
     stalled,
 )
@@ -114,8 +115,10 @@ class NloptSolver:
         history = [record(counted, best)]
         rng = np.random.default_rng(0)
         escapes = 0
+        seconds = options["max_seconds"]
+        deadline = None if seconds is None else start_time + seconds
         while True:
-            best, termination, message = self._optimize(counted, best, history, options)
+            best, termination, message = self._optimize(counted, best, history, options, deadline)
             if termination not in LEAVABLE or escapes >= options["max_escapes"]:
                 break
             moved = escape(counted, best.state, rng)
@@ -139,8 +142,11 @@ class NloptSolver:
             history,
         )
 
-    def _optimize(self, problem, start, history, options):
-        """One nlopt run from ``start``: ``(best iterate, termination, message)``."""
+    def _optimize(self, problem, start, history, options, deadline=None):
+        """One nlopt run from ``start``, ended by ``deadline`` (``time.perf_counter``
+        seconds) where one is given: ``(best iterate, termination, message)``."""
+        if deadline is not None and time.perf_counter() >= deadline:
+            return start, *past_time_limit(options)
         n = problem.size
         scale = problem.variable_scale()
         cache = {np.zeros(n).tobytes(): (start, problem.retraction_jacobian(np.zeros(n)))}
@@ -178,6 +184,9 @@ class NloptSolver:
                 grad[:] = chart.T @ (2.0 * (iterate.jacobian.T @ iterate.residual))
             if stop["reason"] is None:
                 consider(iterate, x)
+                if stop["reason"] is None and deadline is not None:
+                    if time.perf_counter() >= deadline:
+                        stop["reason"] = past_time_limit(options)
                 if stop["reason"] is not None:
                     running[0].force_stop()
             return iterate.energy
@@ -186,6 +195,8 @@ class NloptSolver:
         running.append(opt)
         opt.set_min_objective(objective)
         self._configure(opt, problem, start.state, options)
+        if deadline is not None:
+            opt.set_maxtime(max(deadline - time.perf_counter(), 1e-3))
         if getattr(problem, "has_hard", False):
             self._add_constraints(opt, problem, at, options)
         termination, message = Termination.SMALL_STEP, ""
@@ -196,6 +207,8 @@ class NloptSolver:
             message = f"nlopt: {_CODES.get(code, str(code))}"
             if code == nlopt.MAXEVAL_REACHED:
                 termination = Termination.MAX_ITERATIONS
+            elif code == nlopt.MAXTIME_REACHED:
+                termination, message = past_time_limit(options)
         except nlopt.ForcedStop:
             message = "nlopt: forced stop"
         except nlopt.RoundoffLimited:
@@ -209,8 +222,8 @@ class NloptSolver:
             running.clear()
         if stop["reason"] is not None:
             termination, message = stop["reason"]
-            if termination is Termination.STOPPED:
-                return best["iterate"], termination, message
+        if termination in (Termination.STOPPED, Termination.TIME_LIMIT):
+            return best["iterate"], termination, message
         termination, message = stalled(problem, best["iterate"], termination, message, options)
         return best["iterate"], termination, message
 

@@ -13,6 +13,7 @@ class Termination(enum.Enum):
     STATIONARY = "stationary"  # a minimum with energy left: some constraints conflict
     SMALL_STEP = "small_step"  # no step makes progress any more
     MAX_ITERATIONS = "max_iterations"
+    TIME_LIMIT = "time_limit"  # ``max_seconds`` passed: the best state so far
     STOPPED = "stopped"  # the callback asked to stop
     FAILED = "failed"  # the method itself failed (nlopt's error codes)
 

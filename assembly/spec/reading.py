@@ -30,7 +30,9 @@ from energies.surfaces import SURFACES, scaled
 
 NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*\Z")
 COMMON_KEYS = frozenset({"type", "weight", "hard"})
-SOLVER_KEYS = frozenset({"method", "tolerance", "max_iterations", "snap", "snap_twist"})
+SOLVER_KEYS = frozenset(
+    {"method", "tolerance", "max_iterations", "max_seconds", "snap", "snap_twist"}
+)
 GENERATED_KEYS = ("kind", "size", "schedule", "length", "radius", "angle", "field_fit")
 PART_KEYS = frozenset(
     {
@@ -480,6 +482,8 @@ def load_spec(path):
         check.fail("solver.method", f"expected a method name, got {show(solver['method'])}")
     if "tolerance" in solver:
         check.number(solver["tolerance"], "solver.tolerance", positive=True)
+    if "max_seconds" in solver:
+        check.number(solver["max_seconds"], "solver.max_seconds", positive=True)
     if "max_iterations" in solver:
         check.number(
             solver["max_iterations"],

@@ -16,6 +16,7 @@ from assembly import cli
 from assembly.outputs import report_json
 
 from .cli_helpers import CHAIN, MESHES, ROOT, assemble, chain_spec
+from .fuzzing import run_in_process
 
 
 def replace(old, new):
@@ -67,8 +68,8 @@ def test_hostile_input_gives_one_line_and_status_2(tmp_path, case):
     text, expected = CASES[case]
     hostile_files(tmp_path)
     spec = chain_spec(tmp_path, text)
-    status, out, err = assemble("run", spec, "-o", tmp_path / "out")
-    assert status == 2, out + err
+    status, err = run_in_process(["run", spec, "-o", tmp_path / "out"])
+    assert status == 2, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: {spec}: "), err
     assert expected in lines[0], err
@@ -85,11 +86,12 @@ def test_hostile_input_gives_one_line_and_status_2(tmp_path, case):
         ("/dev/zero", "not a regular file"),
     ],
 )
-def test_a_hostile_spec_path_gives_one_line_and_status_2(tmp_path, name, expected):
+def test_a_hostile_spec_path_gives_one_line_and_status_2(tmp_path, monkeypatch, name, expected):
     hostile_files(tmp_path)
+    monkeypatch.chdir(tmp_path)
     for command in (["check"], ["run", "-o", "out"], ["spacetime", "-o", "out"]):
-        status, out, err = assemble(*command[:1], name, *command[1:], cwd=tmp_path)
-        assert status == 2 and err.count("\n") == 1 and expected in err, (command, out + err)
+        status, err = run_in_process([*command[:1], name, *command[1:]])
+        assert status == 2 and err.count("\n") == 1 and expected in err, (command, err)
     assert not (tmp_path / "out").exists()
 
 
@@ -177,3 +179,37 @@ def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path):
     assert err.strip().splitlines()[-1] == "interrupted" and "Traceback" not in out + err
     for path in (tmp_path / "out").glob("*") if (tmp_path / "out").is_dir() else []:
         assert not path.name.startswith("."), path  # no temporary left half-written
+
+
+def test_max_seconds_stops_a_slow_global_method_with_its_outputs(tmp_path):
+    spec = chain_spec(
+        tmp_path, replace("tolerance = 1e-14", 'tolerance = 1e-14\nmethod = "nlopt:GN_ISRES"')
+    )
+    began = time.perf_counter()
+    status, out, err = assemble("run", spec, "-o", tmp_path / "out", "--max-seconds", "2")
+    assert time.perf_counter() - began < 20.0
+    assert status == 1, out + err
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["status"] == "not_converged" and "time limit" in report["message"]
+    assert (tmp_path / "out" / "poses.json").is_file()
+
+
+@pytest.mark.parametrize("method", ["newton", "sd", "cg", "sqp", "nlopt:LD_LBFGS"])
+def test_the_same_spec_run_twice_gives_the_same_poses_byte_for_byte(tmp_path, method):
+    spec = chain_spec(tmp_path, CHAIN)
+    found = []
+    for k in range(2):
+        out = tmp_path / f"out{k}"
+        assert cli.main(["run", str(spec), "-o", str(out), "--method", method]) in (0, 1)
+        found.append((out / "poses.json").read_bytes())
+    assert found[0] == found[1]
+
+
+def test_a_fit_with_its_default_seed_gives_the_same_pose_byte_for_byte(tmp_path):
+    found = []
+    for k in range(2):
+        out = tmp_path / f"out{k}"
+        argv = ["fit", str(MESHES / "elbow_45.stl"), str(MESHES / "elbow_45.stl"), "-o", str(out)]
+        assert cli.main([*argv, "--samples", "2000"]) == 0
+        found.append((out / "poses.json").read_bytes())
+    assert found[0] == found[1]

@@ -279,3 +279,13 @@ def test_a_conflict_between_fixed_parts_has_nothing_to_escape_into(method):
         result = solve(problem, method)
     assert result.status == "conflicting"
     assert result.iterations == 0
+
+
+@pytest.mark.parametrize("method", ["newton", "sd", "sqp", "nlopt:GN_ISRES", "nlopt:GN_DIRECT_L"])
+def test_a_run_stops_at_its_time_limit_with_its_best_state(method):
+    problem, _ = examples.rectangular_loop(seed=3)
+    limit = 0.5 if method.startswith("nlopt:G") else 1e-6
+    result = solve(problem, method, max_seconds=limit, max_iterations=1_000_000, tolerance=1e-30)
+    assert result.termination is Termination.TIME_LIMIT, result.brief_report()
+    assert result.seconds < limit + 2.0
+    assert result.energy <= result.initial_energy
