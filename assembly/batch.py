@@ -23,6 +23,7 @@ import sys
 import time
 from pathlib import Path
 
+from assembly.outputs import FolderBusy, lock_folder
 from assembly.spec.checker import Checker, SpecError, read_toml, show
 
 COMMANDS = ("run", "fit", "spacetime", "motion", "identify")
@@ -190,6 +191,9 @@ def run_batch(manifest, out, scheduler=None, workers=None):
     out = Path(out).resolve()
     try:
         out.mkdir(parents=True, exist_ok=True)
+        lock_folder(out)
+    except FolderBusy:
+        raise SpecError(out, "-o", "another batch is writing into this folder") from None
     except OSError as error:
         raise SpecError(out, "-o", error.strerror or str(error)) from None
     results = out / "results.jsonl"

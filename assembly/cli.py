@@ -21,8 +21,10 @@ from assembly.cutlist import BOM_COLUMNS, CUTLIST_COLUMNS, bill_of_materials, cs
 from assembly.limits import MAX_ITERATIONS, MAX_MAGNITUDE, MAX_SAMPLES, file_problem
 from assembly.outputs import (
     WRITTEN,
+    FolderBusy,
     fresh_folder,
     poses_json,
+    release_folders,
     report_json,
     write_atomic,
     write_outputs,
@@ -87,7 +89,7 @@ def prepare(spec_path, method=None, snap=None, stages=None):
     with stages(f"read {spec_path}"):
         spec = load_spec(spec_path)
     name, solver, where = _method(spec, method)
-    if snap is not None and not snap >= 0:
+    if snap is not None and not (math.isfinite(snap) and 0 <= snap <= MAX_MAGNITUDE):
         raise SpecError(spec_path, "--snap", f"expected a distance of 0 or more, got {snap}")
     distance = snap if snap is not None else spec.solver.get("snap", 0.0)
     step = spec.solver.get("snap_twist", TWIST_STEP_DEG)
@@ -142,6 +144,8 @@ def output_folder(path):
     it cannot be."""
     try:
         return fresh_folder(path)
+    except FolderBusy:
+        raise SpecError(path, "-o", "another run is writing into this folder") from None
     except OSError as error:
         raise SpecError(path, "-o", error.strerror or str(error)) from None
 
@@ -568,14 +572,38 @@ def _needed(folder, name):
     return folder / name
 
 
+def _poses_file(folder):
+    """``{part: (4, 4)}`` of a folder's ``poses.json``; a SpecError where it is not JSON
+    or a pose is not a rigid transform of finite numbers."""
+    from assembly.problem import check_rigid
+
+    path = _needed(folder, "poses.json")
+    try:
+        found = json.loads(path.read_text())
+        poses = {str(name): np.asarray(pose, dtype=float) for name, pose in found.items()}
+    except (ValueError, TypeError, AttributeError, UnicodeDecodeError) as error:
+        raise SpecError(path, "poses", f"not a table of 4x4 poses: {error}") from None
+    for name, pose in poses.items():
+        try:
+            if pose.shape != (4, 4) or not np.isfinite(pose).all():
+                raise ValueError("not a 4x4 matrix of finite numbers")
+            check_rigid(pose)
+        except ValueError as error:
+            raise SpecError(path, name, str(error)) from None
+    return poses
+
+
 def _view_run(folder, report, args):
     import trimesh
 
     from assembly import viz
     from assembly.part import Part
 
-    scene = trimesh.load(_needed(folder, "assembly.glb"), force="scene")
-    poses = json.loads(_needed(folder, "poses.json").read_text())
+    poses = _poses_file(folder)
+    try:
+        scene = trimesh.load(_needed(folder, "assembly.glb"), force="scene")
+    except Exception as error:  # trimesh raises many kinds on a damaged file
+        raise SpecError(folder / "assembly.glb", "scene", f"cannot read: {error}") from None
     parts = [
         Part(name, scene.geometry[scene.graph[name][1]])
         for name in poses
@@ -589,7 +617,7 @@ def _view_run(folder, report, args):
 def _view_fit(folder, report, args):
     from assembly import viz
 
-    poses = json.loads(_needed(folder, "poses.json").read_text())
+    poses = _poses_file(folder)
     files = report.get("files", {})
     moving, fixed, implicit = fit_surfaces(
         *(files.get(k, report.get(k, "")) for k in ("part", "target"))
@@ -1145,23 +1173,28 @@ COMMANDS = {
 INPUTS = ("spec", "part", "target", "scan", "library", "manifest")
 
 
-def check_inputs_survive(args):
-    """A SpecError where writing into ``args.output`` would overwrite or clear an input:
-    a file of ``WRITTEN``'s names in it, or the folder itself (a run's outputs read by
-    ``motion``)."""
-    if not isinstance(getattr(args, "output", None), (str, Path)) or not str(args.output):
+def check_output(args):
+    """A SpecError, before any work, where ``args.output`` cannot be an output folder:
+    an empty name (``-o .`` says the current folder), a NUL byte, a name too long, or a
+    folder whose writing would overwrite or clear an input (a file of ``WRITTEN``'s
+    names in it, or the folder itself: a run's outputs read by ``motion``)."""
+    output = getattr(args, "output", None)
+    if output is None:
         return
+    if not str(output):
+        raise SpecError("-o", "-o", "an empty folder name; give -o . for the current folder")
+    problem = file_problem(output)
+    if problem in ("the path holds a NUL byte", "the file name is too long"):
+        raise SpecError(output, "-o", problem)
     try:
-        out = Path(args.output).resolve()
+        out = Path(output).resolve()
         for name in INPUTS:
             given = getattr(args, name, None)
             if given is None:
                 continue
             found = Path(given).resolve()
             if found == out or (found.parent == out and found.name in WRITTEN):
-                raise SpecError(
-                    given, "-o", f"writing into {args.output} would overwrite this input"
-                )
+                raise SpecError(given, "-o", f"writing into {output} would overwrite this input")
     except (OSError, RuntimeError, ValueError):  # a path that cannot be resolved: its command says
         return
 
@@ -1175,7 +1208,7 @@ def main(argv=None):
         with warnings.catch_warnings():
             if not args.debug:
                 warnings.simplefilter("ignore")
-            check_inputs_survive(args)
+            check_output(args)
             return COMMANDS[args.command](args)
     except SpecError as error:
         if args.debug:
@@ -1203,6 +1236,8 @@ def main(argv=None):
             file=sys.stderr,
         )
         return 3
+    finally:
+        release_folders()
 
 
 def entry():

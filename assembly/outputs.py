@@ -224,9 +224,41 @@ WRITTEN = (
 )
 
 
+LOCK = ".assemble.lock"
+_HELD = {}  # folder -> its open lock file, for this process's command (``release_folders``)
+
+
+class FolderBusy(Exception):
+    """Another process holds the lock of an output folder."""
+
+
+def lock_folder(folder):
+    """Hold ``folder``'s lock file (``LOCK``, made where missing) until
+    ``release_folders``; ``FolderBusy`` where another run holds it."""
+    import fcntl
+
+    folder = Path(folder).resolve()
+    if folder in _HELD:
+        return
+    handle = os.open(folder / LOCK, os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(handle)
+        raise FolderBusy(folder) from None
+    _HELD[folder] = handle
+
+
+def release_folders():
+    """Let go of every output folder this process holds."""
+    while _HELD:
+        os.close(_HELD.popitem()[1])
+
+
 def fresh_folder(folder):
-    """Make ``folder`` ready for one run: made where missing, and cleared of the files
-    that earlier runs of this tool wrote there (``WRITTEN``; nothing else is touched).
+    """Make ``folder`` ready for one run: made where missing, locked for this command
+    (``lock_folder``), and cleared of the files that earlier runs of this tool wrote
+    there (``WRITTEN``; nothing else is touched).
 
     Raises ``NotADirectoryError`` where ``folder`` or a parent of it is a file.
     """
@@ -235,6 +267,7 @@ def fresh_folder(folder):
         if above.exists() and not above.is_dir():
             raise NotADirectoryError(f"{above} is a file, not a folder")
     folder.mkdir(parents=True, exist_ok=True)
+    lock_folder(folder)
     for name in WRITTEN:
         (folder / name).unlink(missing_ok=True)
     return folder

@@ -157,6 +157,8 @@ def _features(check, table, where, mesh):
                 if key not in value:
                     check.fail(w, f"a port needs {key}")
             up = check.vector(value["up"], f"{w}.up", nonzero=True) if "up" in value else None
+            if "radius" in value:
+                check.number(value["radius"], f"{w}.radius", positive=True)
             try:
                 ports[name] = Port.make(
                     check.vector(value["origin"], f"{w}.origin"),

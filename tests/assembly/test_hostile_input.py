@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from assembly import cli
-from assembly.outputs import report_json
+from assembly.outputs import LOCK, report_json
 
 from .cli_helpers import CHAIN, MESHES, ROOT, assemble, chain_spec
 from .fuzzing import run_in_process
@@ -178,7 +178,7 @@ def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path):
     assert demo.returncode == 130, out + err
     assert err.strip().splitlines()[-1] == "interrupted" and "Traceback" not in out + err
     for path in (tmp_path / "out").glob("*") if (tmp_path / "out").is_dir() else []:
-        assert not path.name.startswith("."), path  # no temporary left half-written
+        assert path.name == LOCK or not path.name.startswith("."), path  # no temporary left
 
 
 def test_max_seconds_stops_a_slow_global_method_with_its_outputs(tmp_path):
@@ -213,3 +213,54 @@ def test_a_fit_with_its_default_seed_gives_the_same_pose_byte_for_byte(tmp_path)
         assert cli.main([*argv, "--samples", "2000"]) == 0
         found.append((out / "poses.json").read_bytes())
     assert found[0] == found[1]
+
+
+def test_a_folder_another_run_writes_into_is_refused(tmp_path):
+    spec = chain_spec(tmp_path, CHAIN)
+    (tmp_path / "out").mkdir()
+    holder = subprocess.Popen(  # another run, holding the folder
+        [
+            sys.executable,
+            "-c",
+            "import sys, time; from assembly.outputs import lock_folder; "
+            "lock_folder(sys.argv[1]); print('held', flush=True); time.sleep(60)",
+            str(tmp_path / "out"),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        status, err = run_in_process(["run", spec, "-o", tmp_path / "out"])
+        assert status == 2 and "another run is writing into this folder" in err, err
+    finally:
+        holder.kill()
+        holder.wait()
+    status, err = run_in_process(["run", spec, "-o", tmp_path / "out"])
+    assert status == 0, err
+
+
+def test_an_empty_output_name_and_a_bad_snap_are_refused(tmp_path):
+    spec = chain_spec(tmp_path, CHAIN)
+    for argv in (["-o", ""], ["--snap", "nan", "-o", "a"], ["--snap", "inf", "-o", "b"]):
+        status, err = run_in_process(["run", spec, *argv])
+        assert status == 2 and err.count("\n") == 1, (argv, err)
+    assert not any(path.is_dir() for path in tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("damage", ["poses not json", "nan pose", "truncated glb"])
+def test_view_of_a_damaged_output_folder_gives_one_line(tmp_path, damage):
+    spec = chain_spec(tmp_path, CHAIN)
+    out = tmp_path / "out"
+    assert run_in_process(["run", spec, "-o", out])[0] == 0
+    if damage == "poses not json":
+        (out / "poses.json").write_text("{ broken")
+    elif damage == "nan pose":
+        poses = json.loads((out / "poses.json").read_text())
+        poses["bend"][0][3] = math.nan
+        (out / "poses.json").write_text(json.dumps(poses))
+    else:
+        (out / "assembly.glb").write_bytes((out / "assembly.glb").read_bytes()[:100])
+    status, err = run_in_process(["view", out])
+    assert status == 2 and err.count("\n") == 1 and err.startswith("error: "), err
