@@ -224,7 +224,6 @@ WRITTEN = (
 )
 
 
-LOCK = ".assemble.lock"
 _HELD = {}  # folder -> its open lock file, for this process's command (``release_folders``)
 
 
@@ -233,14 +232,14 @@ class FolderBusy(Exception):
 
 
 def lock_folder(folder):
-    """Hold ``folder``'s lock file (``LOCK``, made where missing) until
-    ``release_folders``; ``FolderBusy`` where another run holds it."""
+    """Hold ``folder``'s lock (``flock`` on the folder itself: no file is left in it)
+    until ``release_folders``; ``FolderBusy`` where another run holds it."""
     import fcntl
 
     folder = Path(folder).resolve()
     if folder in _HELD:
         return
-    handle = os.open(folder / LOCK, os.O_CREAT | os.O_RDWR, 0o644)
+    handle = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from assembly import cli
-from assembly.outputs import LOCK, report_json
+from assembly.outputs import report_json
 
 from .cli_helpers import CHAIN, MESHES, ROOT, assemble, chain_spec
 from .fuzzing import run_in_process
@@ -178,7 +178,7 @@ def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path):
     assert demo.returncode == 130, out + err
     assert err.strip().splitlines()[-1] == "interrupted" and "Traceback" not in out + err
     for path in (tmp_path / "out").glob("*") if (tmp_path / "out").is_dir() else []:
-        assert path.name == LOCK or not path.name.startswith("."), path  # no temporary left
+        assert not path.name.startswith("."), path  # no temporary left half-written
 
 
 def test_max_seconds_stops_a_slow_global_method_with_its_outputs(tmp_path):
