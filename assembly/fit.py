@@ -30,6 +30,7 @@ lists them.
 
 import time
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -348,18 +349,70 @@ class _Stage:
         return pose, total, path, converged
 
 
+class Normalized(NamedTuple):
+    """The coordinates a fit works in: the part's points less their centroid, the
+    target less its bounding box's centre, both over the target's diagonal, so that
+    every tolerance, damping and step acts on numbers near one, whatever the units and
+    however far from the origin the surfaces lie."""
+
+    part_centre: np.ndarray
+    target_centre: np.ndarray
+    size: float
+
+    @classmethod
+    def of(cls, points, target_points):
+        """The frame of part ``points (n, 3)`` and ``target_points (m, 3)``."""
+        low, high = target_points.min(axis=0), target_points.max(axis=0)
+        size = float(np.linalg.norm(high - low)) or 1.0
+        return cls(points.mean(axis=0), 0.5 * (low + high), size)
+
+    def part(self, points):
+        return (points - self.part_centre) / self.size
+
+    def target(self, points):
+        return (points - self.target_centre) / self.size
+
+    def world(self, poses):
+        """``world_from_part (..., 4, 4)`` of poses ``(..., 4, 4)`` in this frame."""
+        out = np.array(poses, dtype=float)
+        rotation = out[..., :3, :3]
+        out[..., :3, 3] = (
+            self.size * out[..., :3, 3] + self.target_centre - rotation @ self.part_centre
+        )
+        return out
+
+    def implicit(self, implicit):
+        return _NormalizedImplicit(implicit, self)
+
+
+class _NormalizedImplicit:
+    """A target's implicit (``side_implicit``) queried in a ``Normalized`` frame:
+    distances in target diagonals."""
+
+    def __init__(self, implicit, frame):
+        self.inner, self.frame = implicit, frame
+        self.scale = implicit.scale / frame.size
+        self.spacing = getattr(implicit, "spacing", 0.0) / frame.size
+
+    def side_implicit(self, points):
+        frame = self.frame
+        value, gradient = self.inner.side_implicit(points * frame.size + frame.target_centre)
+        return value / frame.size, gradient
+
+
 SCREEN_ROUNDS = 2  # of ``SEARCH``, done by ``screen``
 
 
 @dataclass
 class Screened:
-    """The first ``SCREEN_ROUNDS`` of a fit's search: ``poses (k, 4, 4)`` best first,
-    ``points (m, 3)`` in the order the fit uses them, ``inliers``, the share of the last
-    round's samples within ``inlier_distance`` of the target at the best pose, and the
-    pose iterations done."""
+    """The first ``SCREEN_ROUNDS`` of a fit's search: ``poses (k, 4, 4)`` best first and
+    ``points (m, 3)`` in the order the fit uses them, both in the fit's ``frame``
+    (``Normalized``); ``inliers``, the share of the last round's samples within
+    ``inlier_distance`` of the target at the best pose, and the pose iterations done."""
 
     poses: np.ndarray
     points: np.ndarray
+    frame: "Normalized"
     inliers: float
     inlier_distance: float
     iterations: int
@@ -372,28 +425,32 @@ def screen(points, target_mesh, implicit, seed=0, inlier_distance=None):
     targets can be compared on a few samples before the best are fitted on
     (``fit(..., screened=...)`` goes on from there, as a fit would have)."""
     given = np.asarray(points, dtype=float)
-    points = np.random.default_rng(seed).permutation(given)
-    diagonal = float(np.linalg.norm(np.ptp(target_mesh.vertices, axis=0)))
+    frame = Normalized.of(given, np.asarray(target_mesh.vertices))
+    points = frame.part(np.random.default_rng(seed).permutation(given))
     if inlier_distance is None:
-        inlier_distance = INLIER_DISTANCE * diagonal
-    floor = 1e-6 * diagonal
-    starts = candidate_poses(given, target_mesh, points, seed)
+        inlier_distance = INLIER_DISTANCE * frame.size
+    implicit = frame.implicit(implicit)
+    target = frame.target(_samples(target_mesh, TARGET_SAMPLES, seed + 2))
+    starts = candidate_poses(frame.part(given), target, points, seed)
     poses, rms, _, _, iterations = _halve(
         implicit,
         points,
         "truncated",
         0.0,
-        floor,
+        1e-6,
         starts,
         [[p] for p in starts],
         SEARCH[:SCREEN_ROUNDS],
     )
     order = np.argsort(rms, kind="stable")
     best, count = poses[order[0]], SEARCH[SCREEN_ROUNDS - 1][1]
-    distances = implicit.side_implicit(points[:count] @ best[:3, :3].T + best[:3, 3])[0]
+    distances = (
+        frame.size * implicit.side_implicit(points[:count] @ best[:3, :3].T + best[:3, 3])[0]
+    )
     return Screened(
         poses[order],
         points,
+        frame,
         float(np.mean(np.abs(distances) <= inlier_distance)),
         float(inlier_distance),
         iterations,
@@ -457,26 +514,26 @@ def fit(
     start = time.perf_counter()
     if implicit is None:
         implicit = PointsImplicit(target_mesh) if cloud_target else MeshImplicit(target_mesh)
+    target_points = np.asarray(target_mesh if cloud_target else target_mesh.vertices)
     if screened is not None:
-        points = screened.points
-    elif isinstance(part_mesh, np.ndarray):
-        points = np.asarray(part_mesh, dtype=float)
-    else:
-        points = part_mesh.sample(int(samples), seed=np.random.default_rng(seed))
-    if screened is None:
-        points = np.random.default_rng(seed).permutation(points)  # any prefix is a fair subset
-    target_points = target_mesh if cloud_target else target_mesh.vertices
-    diagonal = float(np.linalg.norm(np.ptp(target_points, axis=0)))
-    if inlier_distance is None:
-        inlier_distance = INLIER_DISTANCE * diagonal
-    if not inlier_distance > 0:
-        raise ValueError(f"inlier_distance is a positive length, got {inlier_distance}")
-    floor = 1e-6 * diagonal
-    if screened is None:
-        poses, rounds, iterations = candidate_poses(part_mesh, target_mesh, points, seed), SEARCH, 0
-    else:
+        frame, points = screened.frame, screened.points
         poses, rounds = screened.poses, SEARCH[SCREEN_ROUNDS:]
         iterations = screened.iterations
+    else:
+        given = np.asarray(part_mesh, dtype=float) if isinstance(part_mesh, np.ndarray) else None
+        if given is None:
+            given = part_mesh.sample(int(samples), seed=np.random.default_rng(seed))
+        frame = Normalized.of(given, target_points)
+        # any prefix of the permuted points is a fair subset
+        points = frame.part(np.random.default_rng(seed).permutation(given))
+        target = frame.target(_samples(target_mesh, TARGET_SAMPLES, seed + 2))
+        poses = candidate_poses(frame.part(given), target, points, seed)
+        rounds, iterations = SEARCH, 0
+    if inlier_distance is None:
+        inlier_distance = INLIER_DISTANCE * frame.size
+    if not inlier_distance > 0:
+        raise ValueError(f"inlier_distance is a positive length, got {inlier_distance}")
+    outer_implicit, implicit, floor = implicit, frame.implicit(implicit), 1e-6
     ranked, candidates, path, searched = search(implicit, points, poses, loss, trim, floor, rounds)
     iterations += searched
     pose = ranked[0]
@@ -499,18 +556,25 @@ def fit(
     path += list(refined.path[1 : refined.iterations[0] + 1, 0])
     iterations += int(refined.iterations[0])
     if method != "newton":
-        final = _Stage(Part("target", target_mesh, fixed=True), implicit, points, loss, trim, floor)
+        normalized = target_mesh.copy()
+        normalized.apply_translation(-frame.target_centre)
+        normalized.apply_scale(1.0 / frame.size)
+        final = _Stage(Part("target", normalized, fixed=True), implicit, points, loss, trim, floor)
         pose, used, tail, converged = final.run(pose, method, rounds=2, iterations=10)
         iterations += used
         path += tail
         distances = final.distances(pose)[None]
+    distances = frame.size * distances
     rms, trimmed = float(np.sqrt(np.mean(distances**2))), float(trimmed_rms(distances)[0])
     inliers = float(np.mean(np.abs(distances) <= inlier_distance))
     if inliers < min_inliers:
         status = "poor_fit"
     else:
         status = "converged" if converged else "not_converged"
-    alternatives = _equally_good(candidates, EQUALLY_GOOD_SIZE * diagonal)
+    alternatives = [
+        (frame.world(pose), frame.size * value)
+        for pose, value in _equally_good(candidates, EQUALLY_GOOD_SIZE)
+    ]
     if status == "poor_fit" and retries > 0:
         again = fit(
             part_mesh,
@@ -520,7 +584,7 @@ def fit(
             loss,
             trim,
             seed + 1,
-            implicit,
+            outer_implicit,
             inlier_distance,
             min_inliers,
             retries - 1,
@@ -531,7 +595,7 @@ def fit(
             )
         iterations += again.iterations
     return FitResult(
-        world_from_part=pose,
+        world_from_part=frame.world(pose),
         rms=rms,
         trimmed_rms=trimmed,
         iterations=iterations,
@@ -542,7 +606,7 @@ def fit(
         inlier_distance=float(inlier_distance),
         ambiguous=len(alternatives) > 1,
         alternatives=alternatives if len(alternatives) > 1 else [],
-        path=path,
+        path=list(frame.world(np.array(path))),
         candidates=len(poses) if screened is None else screened.candidates,
     )
 

@@ -49,10 +49,14 @@ class MeshImplicit:
         if len(mesh.faces) == 0:
             raise ValueError("the mesh has no faces")
         self.scale = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))) or 1.0
+        # split and merged in units of the diagonal: trimesh merges vertices closer than
+        # an absolute 1e-8, which would collapse a mesh a micrometre across
+        corner = np.asarray(mesh.vertices).min(axis=0)
         vertices, faces = trimesh.remesh.subdivide_to_size(
-            mesh.vertices, mesh.faces, max_edge=_MAX_EDGE * self.scale
+            (mesh.vertices - corner) / self.scale, mesh.faces, max_edge=_MAX_EDGE
         )
         split = trimesh.Trimesh(vertices, faces, process=True)  # merges the new midpoints
+        split.vertices = split.vertices * self.scale + corner
         self.vertices = np.ascontiguousarray(split.vertices, dtype=np.float64)
         self.faces = np.ascontiguousarray(split.faces, dtype=np.int64)
         self.tree = igl.AABB()

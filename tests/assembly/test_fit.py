@@ -207,3 +207,16 @@ def test_a_fit_that_goes_on_from_its_screen_is_the_fit():
     resumed = fit(points, mesh, implicit=implicit, screened=screened)
     assert np.array_equal(resumed.world_from_part, whole.world_from_part)
     assert resumed.iterations == whole.iterations and resumed.status == whole.status
+
+
+@pytest.mark.parametrize(
+    "scale, offset", [(1e-9, 0.0), (1e-6, 0.0), (1.0, 0.0), (1e3, 0.0), (1e9, 0.0), (1.0, 1e6)]
+)
+def test_a_fit_lands_alike_at_any_scale_and_offset(scale, offset):
+    mesh = load_mesh(MESHES / "elbow_45.stl").copy()
+    mesh.apply_scale(scale)
+    diagonal = float(np.linalg.norm(mesh.extents))
+    mesh.apply_translation([offset * diagonal, -0.5 * offset * diagonal, 0.0])
+    result = fit(mesh, mesh, samples=2000)
+    assert result.status == "converged" and result.inliers == 1.0
+    assert result.rms <= 1e-9 * diagonal, result.rms / diagonal
