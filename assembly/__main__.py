@@ -1,5 +1,5 @@
 """``python -m assembly``: the ``assemble`` command."""
 
-from assembly.cli import entry
+from assembly.command import entry
 
 entry()

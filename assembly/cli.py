@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from assembly.analysis import NotFactored, diagnose, unconnected
+from assembly.command import watch_interrupts
 from assembly.cutlist import BOM_COLUMNS, CUTLIST_COLUMNS, bill_of_materials, csv_text, cutlist
 from assembly.limits import MAX_ITERATIONS, MAX_MAGNITUDE, MAX_SAMPLES, file_problem
 from assembly.outputs import (
@@ -1204,10 +1205,13 @@ def main(argv=None):
     2 bad input (one ``error:`` line), 3 an internal error (one line; ``--debug`` shows
     its traceback), 130 interrupted."""
     args = parser().parse_args(argv)
+    interrupted = watch_interrupts()
     try:
         with warnings.catch_warnings():
             if not args.debug:
                 warnings.simplefilter("ignore")
+            if interrupted:
+                raise KeyboardInterrupt
             check_output(args)
             return COMMANDS[args.command](args)
     except SpecError as error:
@@ -1229,6 +1233,9 @@ def main(argv=None):
     except Exception as error:  # noqa: BLE001 - one line, never a traceback, for any fault
         if args.debug:
             raise
+        if interrupted:  # a library that was loading wrapped the KeyboardInterrupt
+            print("interrupted", file=sys.stderr)
+            return 130
         text = " ".join(str(error).split())[:200]
         print(
             f"error: internal error: {type(error).__name__}: {text} "
@@ -1240,13 +1247,7 @@ def main(argv=None):
         release_folders()
 
 
-def entry():
-    try:
-        sys.exit(main())
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        sys.exit(130)
-
-
 if __name__ == "__main__":
-    entry()
+    from assembly import command
+
+    command.entry()

@@ -10,7 +10,7 @@ import numpy as np
 import trimesh
 
 from assembly.limits import MAX_MAGNITUDE, file_problem
-from energies.implicit import MeshImplicit
+from energies.implicit import MeshImplicit, merge_digits
 from energies.surfaces import unit
 
 _DERIVED = {}  # (id(mesh), build) -> (weak reference to the mesh, what build made of it)
@@ -141,10 +141,7 @@ def load_mesh(path):
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError("the file holds no triangles")
     mesh = checked_mesh(mesh)
-    # trimesh merges vertices within an absolute 1e-8; below a millimetre-sized mesh's
-    # units that is too coarse, so the digits follow the size (1e-8 of it at most)
-    size = float(np.linalg.norm(mesh.extents))
-    mesh.merge_vertices(digits_vertex=max(8, int(np.ceil(-np.log10(1e-8 * size)))))
+    mesh.merge_vertices(digits_vertex=merge_digits(float(np.linalg.norm(mesh.extents))))
     _MESHES[key] = mesh
     while len(_MESHES) > CACHED:
         _MESHES.pop(next(iter(_MESHES)))

@@ -27,6 +27,13 @@ _BARYCENTRIC_TOLERANCE = 1e-9
 _MAX_EDGE = 0.05  # of the diagonal, for the tree
 
 
+def merge_digits(size):
+    """Decimal digits to which vertices of a mesh ``size`` across are merged: trimesh's
+    8 (an absolute 1e-8), or more for a mesh small enough that 1e-8 would collapse
+    it, so that vertices merge only within 1e-8 of its size."""
+    return max(8, int(np.ceil(-np.log10(1e-8 * size))))
+
+
 class MeshQuery(NamedTuple):
     """Answers of a mesh for ``m`` query points, all in the mesh's frame."""
 
@@ -49,14 +56,11 @@ class MeshImplicit:
         if len(mesh.faces) == 0:
             raise ValueError("the mesh has no faces")
         self.scale = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))) or 1.0
-        # split and merged in units of the diagonal: trimesh merges vertices closer than
-        # an absolute 1e-8, which would collapse a mesh a micrometre across
-        corner = np.asarray(mesh.vertices).min(axis=0)
         vertices, faces = trimesh.remesh.subdivide_to_size(
-            (mesh.vertices - corner) / self.scale, mesh.faces, max_edge=_MAX_EDGE
+            mesh.vertices, mesh.faces, max_edge=_MAX_EDGE * self.scale
         )
-        split = trimesh.Trimesh(vertices, faces, process=True)  # merges the new midpoints
-        split.vertices = split.vertices * self.scale + corner
+        split = trimesh.Trimesh(vertices, faces, process=False)
+        split.merge_vertices(digits_vertex=merge_digits(self.scale))  # the new midpoints
         self.vertices = np.ascontiguousarray(split.vertices, dtype=np.float64)
         self.faces = np.ascontiguousarray(split.faces, dtype=np.int64)
         self.tree = igl.AABB()

@@ -163,16 +163,17 @@ def test_too_many_samples_are_refused(tmp_path):
     assert status == 2 and err.count("\n") == 1 and "--samples" in err, err
 
 
-def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path):
+@pytest.mark.parametrize("after", [0.3, 0.8, 3.0])  # importing, reading, solving
+def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path, after):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     demo = subprocess.Popen(
-        [sys.executable, "-m", "assembly.cli", "demo", "-o", str(tmp_path / "out")],
+        [sys.executable, "-m", "assembly", "demo", "-o", str(tmp_path / "out")],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         env=env,
     )
-    time.sleep(3.0)
+    time.sleep(after)
     demo.send_signal(signal.SIGINT)
     out, err = demo.communicate(timeout=60)
     assert demo.returncode == 130, out + err
