@@ -95,12 +95,9 @@ def described_part(mesh):
     return described(points, LOW, HIGH)
 
 
-def described_scan(scan):
-    """``Described`` of a scan (points, or a mesh sampled by area), on the radii of
-    every part its size admits."""
-    points = scan
-    if not isinstance(scan, np.ndarray):
-        points = scan.sample(SIGNATURE_SAMPLES, seed=np.random.default_rng(0))
+def described_scan(points):
+    """``Described`` of a scan's points ``(n, 3)``, on the radii of every part its size
+    admits."""
     return described(points, LOW / DIAMETER_ABOVE, HIGH / DIAMETER_BELOW)
 
 

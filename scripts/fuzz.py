@@ -13,12 +13,10 @@ outcome, and each run that broke the property with its reason, input kept under
 """
 
 import argparse
-import os
 import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from collections import Counter
 from pathlib import Path
 
@@ -29,27 +27,19 @@ from hypothesis import HealthCheck, Phase, given, seed, settings
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from tests.assembly.cli_helpers import assemble  # noqa: E402
 from tests.assembly.fuzzing import mutated, outcome, sources, written  # noqa: E402
 
 MESHES = ROOT / "meshes"
 
 
-def assemble(argv, cwd, limit):
-    """``(exit status or None on a time-out, stderr, seconds)`` of a CLI run."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    began = time.perf_counter()
+def assemble_within(argv, cwd, limit):
+    """``(exit status, stderr)`` of a CLI run, the status ``None`` past ``limit`` s."""
     try:
-        done = subprocess.run(
-            [sys.executable, "-m", "assembly.cli", *map(str, argv)],
-            cwd=cwd,
-            capture_output=True,
-            text=True,
-            env=env,
-            timeout=limit,
-        )
+        status, _, err = assemble(*argv, cwd=cwd, timeout=limit)
     except subprocess.TimeoutExpired:
-        return None, "", time.perf_counter() - began
-    return done.returncode, done.stderr, time.perf_counter() - began
+        return None, ""
+    return status, err
 
 
 def hostile_mesh(rng, folder):
@@ -82,7 +72,7 @@ def check_runs(runs, label, folder, limit, counts, broken, keep):
     """Run each argv of ``runs`` in ``folder``; count its outcome under ``label``, or
     keep its inputs and the reason where it broke the property."""
     for argv in runs:
-        status, err, _ = assemble(argv, folder, limit)
+        status, err = assemble_within(argv, folder, limit)
         try:
             if status is None:
                 raise AssertionError(f"ran past {limit:.0f} s")

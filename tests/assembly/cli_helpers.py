@@ -11,8 +11,9 @@ ROOT = Path(__file__).resolve().parents[2]
 MESHES = ROOT / "meshes"
 
 
-def assemble(*args, cwd=None):
-    """``(exit status, stdout, stderr)`` of ``python -m assembly.cli ...``."""
+def assemble(*args, cwd=None, timeout=300):
+    """``(exit status, stdout, stderr)`` of ``python -m assembly.cli ...``; raises
+    ``subprocess.TimeoutExpired`` past ``timeout`` seconds."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     done = subprocess.run(
         [sys.executable, "-m", "assembly.cli", *map(str, args)],
@@ -20,7 +21,7 @@ def assemble(*args, cwd=None):
         capture_output=True,
         text=True,
         env=env,
-        timeout=300,
+        timeout=timeout,
     )
     return done.returncode, done.stdout, done.stderr
 
