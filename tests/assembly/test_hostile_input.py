@@ -265,3 +265,15 @@ def test_view_of_a_damaged_output_folder_gives_one_line(tmp_path, damage):
         (out / "assembly.glb").write_bytes((out / "assembly.glb").read_bytes()[:100])
     status, err = run_in_process(["view", out])
     assert status == 2 and err.count("\n") == 1 and err.startswith("error: "), err
+
+
+def test_a_flight_of_ten_million_samples_is_refused(tmp_path):
+    text = (
+        (MESHES / "flight_obstacles.toml")
+        .read_text()
+        .replace("samples = 101", "samples = 10000000")
+    )
+    (tmp_path / "flight.toml").write_text(text)
+    status, err = run_in_process(["spacetime", tmp_path / "flight.toml", "-o", tmp_path / "out"])
+    assert status == 2 and "time.samples: expected at most" in err, err
+    assert not (tmp_path / "out").exists()
