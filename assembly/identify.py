@@ -85,6 +85,8 @@ def described(points, low, high):
     """``Described`` of points, its signature at radii from ``low`` to ``high`` of its
     diameter."""
     size = diameter(points)
+    if not size > 0:  # a scan of one point, many times over: no part it could be
+        return Described(points, 0.0, {})
     return Described(points, size, signature(points, radius_indices(low * size, high * size)))
 
 

@@ -84,6 +84,7 @@ def test_the_first_pass_admits_by_diameter_and_orders_by_signature(tmp_path):
     assert candidates(scan, parts) == [0, 1, 2, 4]
     tiny = described_scan(np.random.default_rng(0).normal(size=(500, 3)))
     assert candidates(tiny, parts) == []
+    assert candidates(described_scan(np.ones((50, 3))), parts) == []
 
 
 def test_a_signature_does_not_turn_with_the_surface():
