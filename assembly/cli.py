@@ -1178,7 +1178,7 @@ def check_output(args):
     """A SpecError, before any work, where ``args.output`` cannot be an output folder:
     an empty name (``-o .`` says the current folder), a NUL byte, a name too long, or a
     folder whose writing would overwrite or clear an input (a file of ``WRITTEN``'s
-    names in it, or the folder itself: a run's outputs read by ``motion``)."""
+    names in it, or, for ``motion OUT``, the run folder it reads)."""
     output = getattr(args, "output", None)
     if output is None:
         return
@@ -1194,7 +1194,8 @@ def check_output(args):
             if given is None:
                 continue
             found = Path(given).resolve()
-            if found == out or (found.parent == out and found.name in WRITTEN):
+            run_folder = name == "spec" and found == out  # ``motion OUT``: its run's outputs
+            if run_folder or (found.parent == out and found.name in WRITTEN):
                 raise SpecError(given, "-o", f"writing into {output} would overwrite this input")
     except (OSError, RuntimeError, ValueError):  # a path that cannot be resolved: its command says
         return

@@ -277,3 +277,12 @@ def test_a_flight_of_ten_million_samples_is_refused(tmp_path):
     status, err = run_in_process(["spacetime", tmp_path / "flight.toml", "-o", tmp_path / "out"])
     assert status == 2 and "time.samples: expected at most" in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_motion_of_a_run_folder_into_that_folder_is_refused(tmp_path):
+    spec = chain_spec(tmp_path, CHAIN)
+    assert run_in_process(["run", spec, "-o", tmp_path / "out"])[0] == 0
+    before = (tmp_path / "out" / "poses.json").read_bytes()
+    status, err = run_in_process(["motion", tmp_path / "out", "-o", tmp_path / "out"])
+    assert status == 2 and "would overwrite this input" in err, err
+    assert (tmp_path / "out" / "poses.json").read_bytes() == before
