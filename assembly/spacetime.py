@@ -197,31 +197,33 @@ def linear_constraints(problem, layout):
 
 
 def inequalities(problem, layout, x):
-    """Values ``c (q,)`` and Jacobian ``(q, size)`` of the inequalities ``c >= 0`` at ``x``."""
+    """The inequalities ``c >= 0`` at ``x``: values ``c (q,)``, Jacobian ``(q, size)``, and
+    the blocks of ``solve_qp``: each row's sample ``(q,)`` and its gradient ``(q, 3)``
+    in that sample's position."""
     n = problem.samples
-    values, jacobians = [], []
-    columns = layout.x_columns(np.arange(n))
-    rows = np.repeat(np.arange(n), DIM)
-
-    def block(value, gradient):
-        values.append(value)
-        jacobians.append(
-            sp.csr_matrix((gradient.ravel(), (rows, columns.ravel())), shape=(n, layout.size))
-        )
-
+    values, gradients = [], []
     for point, normal in problem.planes:
-        block((x - point) @ normal, np.tile(normal, (n, 1)))
+        values.append((x - point) @ normal)
+        gradients.append(np.tile(normal, (n, 1)))
     for center, radius in problem.spheres:
         offset = x - center
         distance = np.linalg.norm(offset, axis=1)
         safe = np.where(distance > 0, distance, 1.0)
-        block(distance - radius, offset / safe[:, None])
+        values.append(distance - radius)
+        gradients.append(offset / safe[:, None])
     for implicit, margin in problem.meshes:
         value, gradient = implicit.implicit(x)
-        block(value - margin, gradient)
+        values.append(value - margin)
+        gradients.append(gradient)
+    samples = np.tile(np.arange(n), len(values))
     if not values:
-        return np.zeros(0), sp.csr_matrix((0, layout.size))
-    return np.concatenate(values), sp.vstack(jacobians, format="csr")
+        return np.zeros(0), sp.csr_matrix((0, layout.size)), (samples, np.zeros((0, DIM)))
+    gradients = np.concatenate(gradients)
+    jacobian = sp.csr_matrix(
+        (gradients.ravel(), layout.x_columns(samples).ravel(), DIM * np.arange(samples.size + 1)),
+        shape=(samples.size, layout.size),
+    )
+    return np.concatenate(values), jacobian, (samples, gradients)
 
 
 def straight_start(problem):
@@ -261,7 +263,7 @@ def detour_starts(problem):
     amplitude = 2.0 * max(sizes, default=0.0)
     bump = np.sin(np.linspace(0.0, np.pi, problem.samples))[:, None]
     detours = [line + amplitude * bump * d for d in (side, -side, over)]
-    values, _ = inequalities(problem, Layout(problem.samples), line)
+    values = inequalities(problem, Layout(problem.samples), line)[0]
     clear = values.size == 0 or values.min() >= 0
     return [line, *detours] if clear or amplitude == 0 else detours
 
@@ -457,16 +459,22 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=Fals
     iterations, converged = 0, False
     active = np.zeros(0, dtype=np.int64)
     if touching:
-        c_in, _ = inequalities(problem, layout, x)
+        c_in = inequalities(problem, layout, x)[0]
         active = np.flatnonzero(c_in <= 1e-6 * _size(problem))
     while iterations < max_iterations:
         iterations += 1
-        c_in, a_in = inequalities(problem, layout, x)
+        c_in, a_in, blocks = inequalities(problem, layout, x)
         gradient = hessian @ vector
         c_eq = a_eq @ vector - b_eq
         constraints = Constraints(c_eq, a_eq, c_in, a_in)
         step, _, mu_in, active = solve_qp(
-            hessian, gradient, constraints, regularization=0, banded=True, active=active
+            hessian,
+            gradient,
+            constraints,
+            regularization=0,
+            banded=True,
+            active=active,
+            blocks=blocks,
         )
         vector = vector + step
         x = layout.split(vector)[0]
@@ -480,7 +488,7 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=Fals
             converged = settled
             break
     x, phi = layout.split(vector)
-    c_in, _ = inequalities(problem, layout, x)
+    c_in = inequalities(problem, layout, x)[0]
     c_eq = a_eq @ vector - b_eq
     rows = 3 * (n - 2)
     violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)

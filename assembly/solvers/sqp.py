@@ -125,7 +125,13 @@ def _solve_condensed(hessian, gradient, jacobian, values, banded):
     inverse = inverse if gradient.ndim == 1 else inverse[:, None]
     g_cond = gradient[condensed]
     rhs = np.concatenate([-gradient[kept], -values + a_cond @ (g_cond * inverse)])
-    factor = _factor(matrix, _band_order(a_kept) if banded else None, symmetric=False)
+    if banded:
+        try:
+            factor = BandedLU(matrix, _band_order(a_kept))
+        except NotBanded as wide:
+            raise np.linalg.LinAlgError(str(wide)) from wide
+    else:
+        factor = _factor(matrix, None, symmetric=False)
     largest = np.abs(matrix.data).max(initial=0.0)
     solution = refined_solve(factor, lambda x: matrix @ x, rhs, largest)
     y = solution[kept.size :]
@@ -180,6 +186,7 @@ def solve_qp(
     metric=1.0,
     banded=False,
     active=None,
+    blocks=None,
 ):
     """Active-set solution of the QP ``min g^T d + d^T H d / 2`` s.t. ``c_eq + A_eq d = 0``,
     ``c_in + A_in d >= 0``; returns ``(step, mu_eq, mu_in (q,), active rows)``.
@@ -193,11 +200,21 @@ def solve_qp(
     follows: the most violated row added, else the most negative multiplier dropped.
     ``tolerance`` is relative to the largest ``|c_in|`` (and multiplier), or 1.
     ``active``: rows to start from (a previous QP's), besides those violated now.
+
+    ``blocks``: ``(block (q,), vector (q, w))``, where the inequality rows of one block
+    touch only that block's ``w`` unknowns, with coefficients ``vector`` (a spacetime
+    sample's position). The active rows of a block are then kept linearly independent
+    (``independent_rows``), the active ones and the most violated first, so that the KKT
+    matrix stays nonsingular however many obstacles meet at one sample. Where the only
+    rows the step violates depend on active ones, the QP stops at the step it has.
     """
     a_eq, a_in = constraints.equality_jacobian, constraints.inequality_jacobian
     c_eq, c_in = constraints.equality, constraints.inequality
     start = np.zeros(0, dtype=np.int64) if active is None else np.asarray(active)
-    active = np.union1d(start[start < c_in.size], np.flatnonzero(c_in < 0)).astype(np.int64)
+    violated = np.flatnonzero(c_in < 0)
+    active = independent_rows(
+        np.concatenate([start[start < c_in.size], violated[np.argsort(c_in[violated])]]), blocks
+    )
     scale = tolerance * max(1.0, np.abs(c_in).max(initial=0.0))
     seen = set()
     for _ in range(max_changes):
@@ -210,19 +227,74 @@ def solve_qp(
         predicted = c_in + a_in @ kkt.step
         predicted[active] = np.inf
         violated = np.flatnonzero(predicted < -scale)
+        violated = violated[np.argsort(predicted[violated])]
         negative = mu_active < -tolerance * max(1.0, np.abs(mu_active).max(initial=0.0))
         if not violated.size and not negative.any():
             break
-        active = np.union1d(active[~negative], violated)
+        active = independent_rows(np.concatenate([used[~negative], violated]), blocks)
         if active.tobytes() in seen:
-            if violated.size:
-                active = np.union1d(used, violated[np.argmin(predicted[violated])])
-            else:
+            added = np.setdiff1d(independent_rows(np.concatenate([used, violated]), blocks), used)
+            if added.size:
+                active = np.union1d(used, added[np.argmin(predicted[added])])
+            elif negative.any():
                 active = np.delete(used, np.argmin(mu_active))
+            else:
+                break
+        if np.array_equal(active, used):
+            break
         seen.add(active.tobytes())
     mu_in = np.zeros(c_in.size)
     mu_in[used] = mu_active
     return kkt.step, kkt.multipliers[: c_eq.size], mu_in, used
+
+
+DEPENDENT = 1e-6  # a row whose part outside its block's span is below this share of it
+
+
+def independent_rows(rows, blocks=None):
+    """The sorted rows of ``rows`` (in order of preference) that are independent in blocks.
+
+    ``blocks`` is ``(block (q,), vector (q, w))`` as in ``solve_qp``; a row is kept where
+    its vector has more than ``DEPENDENT`` of its length outside the span of the kept
+    rows of its block that come before it, and its block has fewer than ``w`` kept rows.
+    Without ``blocks``, every row is kept. Gram-Schmidt in rounds: round ``r`` takes
+    the ``r``-th row of every block at once.
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    if blocks is None or rows.size == 0:
+        return np.unique(rows)
+    rows = rows[np.sort(np.unique(rows, return_index=True)[1])]
+    block, vector = blocks
+    order = np.argsort(block[rows], kind="stable")
+    rows = rows[order]
+    ids = block[rows]
+    first = np.r_[True, ids[1:] != ids[:-1]]
+    group = np.cumsum(first) - 1
+    rank = np.arange(rows.size) - np.flatnonzero(first)[group]
+    vectors = vector[rows]
+    lengths = np.linalg.norm(vectors, axis=1)
+    width = vector.shape[1]
+    basis = np.zeros((group[-1] + 1, width, width))
+    count = np.zeros(group[-1] + 1, dtype=np.int64)
+    keep = np.zeros(rows.size, dtype=bool)
+    by_rank = np.argsort(rank, kind="stable")
+    bounds = np.searchsorted(rank[by_rank], np.arange(rank.max() + 2))
+    for r in range(rank.max() + 1):
+        at = by_rank[bounds[r] : bounds[r + 1]]
+        at = at[count[group[at]] < width]
+        if not at.size:
+            continue
+        g = group[at]
+        outside = vectors[at] - np.einsum(
+            "bij,bi->bj", basis[g], np.einsum("bij,bj->bi", basis[g], vectors[at])
+        )
+        size = np.linalg.norm(outside, axis=1)
+        fresh = size > DEPENDENT * lengths[at]
+        at, g = at[fresh], g[fresh]
+        basis[g, count[g]] = outside[fresh] / size[fresh, None]
+        count[g] += 1
+        keep[at] = True
+    return np.sort(rows[keep])
 
 
 def _constraints_of(problem, iterate):

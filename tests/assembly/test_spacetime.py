@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from assembly.spacetime import AxisSystem, Particle, detour_starts, solve, solve_best
+from assembly.spacetime import (
+    AxisSystem,
+    Layout,
+    Particle,
+    detour_starts,
+    inequalities,
+    solve,
+    solve_best,
+)
 
 from .cli_helpers import assemble
 
@@ -230,3 +238,68 @@ def test_repeated_constraints_fall_back_to_the_minimum_norm_solve():
     a, b = solve(single), solve(doubled)
     assert b.constraint_violation < 1e-10
     assert b.objective == pytest.approx(a.objective, rel=1e-9)
+
+
+def test_the_inequality_jacobian_matches_finite_differences():
+    import trimesh
+
+    from energies.implicit import MeshImplicit
+
+    box = MeshImplicit(trimesh.creation.box(extents=(0.4, 0.3, 0.2)))
+    problem = rest_to_rest(
+        9,
+        planes=[(np.zeros(3), np.array([0.0, 0.6, 0.8]))],
+        spheres=[(np.array([0.5, 0.1, 0.1]), 0.3)],
+        meshes=[(box, 0.05)],
+    )
+    layout = Layout(problem.samples)
+    x = np.random.default_rng(3).uniform(-1.0, 1.0, size=(problem.samples, 3))
+    values, jacobian, (samples, gradients) = inequalities(problem, layout, x)
+    vector = layout.join(x, np.zeros_like(x))
+    step = 1e-6
+    numeric = np.empty((values.size, layout.size))
+    for column in range(layout.size):
+        moved = vector.copy()
+        moved[column] += step
+        ahead = inequalities(problem, layout, layout.split(moved)[0])[0]
+        moved[column] -= 2 * step
+        behind = inequalities(problem, layout, layout.split(moved)[0])[0]
+        numeric[:, column] = (ahead - behind) / (2 * step)
+    np.testing.assert_allclose(jacobian.toarray(), numeric, atol=1e-6)
+    columns = layout.x_columns(samples)
+    np.testing.assert_array_equal(
+        jacobian.toarray()[np.arange(values.size)[:, None], columns], gradients
+    )
+
+
+def many_spheres(samples, centers, radii):
+    return rest_to_rest(
+        samples,
+        planes=[(np.zeros(3), np.array([0.0, 0.0, 1.0]))],
+        spheres=[(np.asarray(c, float), float(r)) for c, r in zip(centers, radii, strict=True)],
+    )
+
+
+def test_many_copies_of_an_obstacle_give_the_path_of_one():
+    one = solve_best(many_spheres(61, [(0.5, 0.0, 0.1)], [0.3]))
+    copies = solve_best(many_spheres(61, [(0.5, 0.0, 0.1)] * 60, [0.3] * 60))
+    assert copies.converged and copies.constraint_violation < 1e-8
+    assert copies.objective == pytest.approx(one.objective, rel=1e-9)
+
+
+def test_many_spheres_print_nothing_but_the_summary(tmp_path):
+    rng = np.random.default_rng(0)
+    entries = "".join(
+        f'[[constraints]]\ntype = "avoid_sphere"\ncenter = {c.tolist()}\nradius = {r}\n'
+        for c, r in zip(
+            np.round(rng.uniform([0.2, -0.3, 0.0], [0.8, 0.3, 0.3], size=(60, 3)), 4),
+            np.round(rng.uniform(0.03, 0.1, size=60), 4),
+            strict=True,
+        )
+    )
+    spec = tmp_path / "spheres.toml"
+    spec.write_text(SPEC.replace("samples = 41", "samples = 31") + entries)
+    status, out, err = assemble("spacetime", spec, "-o", tmp_path / "out")
+    assert status in (0, 1), err
+    lines = out.strip().splitlines()
+    assert len(lines) == 2 and lines[0].startswith("spacetime: ") and lines[1].startswith("wrote")

@@ -3,7 +3,7 @@ import pytest
 import scipy.sparse as sp
 
 from assembly.solvers.banded import MAX_BANDWIDTH, BandedLU, NotBanded
-from assembly.solvers.sqp import solve_kkt
+from assembly.solvers.sqp import independent_rows, solve_kkt
 
 
 def banded_matrix(size, width, seed):
@@ -134,3 +134,18 @@ def test_band_lu_from_entry_families_equals_the_one_from_the_matrix():
         BandedLU(matrix, order).solve(rhs),
         rtol=1e-12,
     )
+
+
+def test_independent_rows_keep_a_basis_of_each_block_in_order_of_preference():
+    e1, e2, e3 = np.eye(3)
+    vectors = np.array([e1, e1, e1 + 1e-9 * e2, e1 + e2, e2, e3, e1 + e3, -e1, e3, 2 * e3])
+    blocks = np.array([0, 0, 0, 0, 0, 0, 0, 1, 1, 1])
+    # block 0: a copy of e1, a near-copy and e1 + e2 (in the span of e1 and e2) are dropped,
+    # and e1 + e3 once three rows are kept; block 1: e3 again, scaled
+    kept = independent_rows([0, 1, 2, 4, 3, 5, 6, 7, 8, 9], (blocks, vectors))
+    np.testing.assert_array_equal(kept, [0, 4, 5, 7, 8])
+    # the order decides which of the dependent rows stays
+    np.testing.assert_array_equal(independent_rows([9, 8, 7], (blocks, vectors)), [7, 9])
+    assert independent_rows([3, 1], None).tolist() == [1, 3]
+    zero = (np.array([0]), np.zeros((1, 3)))
+    assert independent_rows([0], zero).size == 0
