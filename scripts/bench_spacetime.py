@@ -2,11 +2,17 @@
 
     python scripts/bench_spacetime.py [--sizes 50 200 1000 5000 20000 100000] [--budget 60]
     python scripts/bench_spacetime.py --obstacles [--sizes 101 401 1601 10001] [--runs 3]
+    python scripts/bench_spacetime.py --spheres 200 [--sizes 61] [--seeds 1 2 3]
 
 With ``--obstacles``: the floor-and-sphere flight of ``meshes/flight_obstacles.toml``
 at each size, through ``solve_best`` (the path the ``spacetime`` command takes), wall
 seconds as the median of ``--runs``, the objective, and the iterations of every level
 and start.
+
+With ``--spheres N``: that flight with N random spheres (radius 0.03 to 0.15, centres in
+the box 0.1..0.9 x -0.4..0.4 x 0..0.5, none over either end) in place of its sphere, one
+spec file per seed, each through ``assemble spacetime`` in its own process: the status,
+wall seconds, peak resident memory (the child's ``ru_maxrss``) and the lines on stdout.
 
 m = 1, g = (0, 0, -9.81), from (0, 0, 0) to (1, 0, 0) in one second, at rest at both
 ends. The exact discrete optimum is known in closed form: the x samples are a cubic in
@@ -18,6 +24,10 @@ where it is installed (``pip install casadi``, optional).
 """
 
 import argparse
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -184,12 +194,66 @@ def obstacle_flights(sizes, runs):
         )
 
 
+def sphere_flight(count, samples, seed):
+    """The text of a spec: the floor flight of ``flight_obstacles.toml`` among ``count``
+    random spheres, none of them over either end."""
+    spec = Path(__file__).resolve().parents[1] / "meshes" / "flight_obstacles.toml"
+    text = spec.read_text().split('[[constraints]]\ntype = "avoid_sphere"')[0]
+    text = text.replace("samples = 101", f"samples = {samples}")
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform([0.1, -0.4, 0.0], [0.9, 0.4, 0.5], size=(4 * count, 3))
+    radii = rng.uniform(0.03, 0.15, size=4 * count)
+    ends = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    gap = np.linalg.norm(centers[:, None] - ends, axis=2).min(axis=1) - radii
+    keep = np.flatnonzero(gap > 0.02)[:count]
+    entries = "".join(
+        f'\n[[constraints]]\ntype = "avoid_sphere"\ncenter = {c.tolist()}\nradius = {r}\n'
+        for c, r in zip(np.round(centers[keep], 4), np.round(radii[keep], 4), strict=True)
+    )
+    return text + entries
+
+
+def sphere_flights(count, sizes, seeds):
+    print(f"{'n':>5s} {'seed':>4s} {'status':>13s} {'wall s':>7s} {'peak MB':>8s} stdout lines")
+    with tempfile.TemporaryDirectory() as folder:
+        for n in sizes:
+            for seed in seeds:
+                spec = Path(folder) / f"spheres_{n}_{seed}.toml"
+                spec.write_text(sphere_flight(count, n, seed))
+                began = time.perf_counter()
+                child = subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-m",
+                        "assembly",
+                        "spacetime",
+                        spec,
+                        "-o",
+                        spec.with_suffix(""),
+                    ],
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.DEVNULL,
+                    text=True,
+                )
+                out = child.stdout.read()
+                _, _, usage = os.wait4(child.pid, 0)
+                wall = time.perf_counter() - began
+                status = out.split(",")[0].removeprefix("spacetime: ") if out else "(none)"
+                print(
+                    f"{n:5d} {seed:4d} {status:>13s} {wall:7.2f} {usage.ru_maxrss / 1024:8.0f} "
+                    f"{len(out.splitlines())}",
+                    flush=True,
+                )
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+")
     parser.add_argument("--budget", type=float, default=60.0)
     parser.add_argument("--obstacles", action="store_true")
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--spheres", type=int, help="random spheres, through the CLI")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--quick", action="store_true", help="small sizes, one run: under a minute")
     args = parser.parse_args()
     if args.quick:
@@ -198,6 +262,9 @@ def main():
             1,
             2.0,
         )
+    if args.spheres:
+        sphere_flights(args.spheres, args.sizes or [61], args.seeds)
+        return
     if args.obstacles:
         obstacle_flights(args.sizes or [101, 401, 1601, 10001], args.runs)
         return

@@ -204,17 +204,17 @@ def solve_qp(
     ``blocks``: ``(block (q,), vector (q, w))``, where the inequality rows of one block
     touch only that block's ``w`` unknowns, with coefficients ``vector`` (a spacetime
     sample's position). The active rows of a block are then kept linearly independent
-    (``independent_rows``), the active ones and the most violated first, so that the KKT
-    matrix stays nonsingular however many obstacles meet at one sample. Where the only
-    rows the step violates depend on active ones, the QP stops at the step it has.
+    (``independent_rows``), the active ones first, and a change adds only the most
+    violated row of a block: the KKT matrix stays nonsingular however many obstacles
+    meet at one sample, and nearly parallel rows (overlapping spheres) do not pin a
+    sample to the far point where they cross. Where the only rows the step violates
+    depend on active ones, the QP stops at the step it has.
     """
     a_eq, a_in = constraints.equality_jacobian, constraints.inequality_jacobian
     c_eq, c_in = constraints.equality, constraints.inequality
     start = np.zeros(0, dtype=np.int64) if active is None else np.asarray(active)
-    violated = np.flatnonzero(c_in < 0)
-    active = independent_rows(
-        np.concatenate([start[start < c_in.size], violated[np.argsort(c_in[violated])]]), blocks
-    )
+    violated = _most_violated(np.flatnonzero(c_in < 0), c_in, blocks)
+    active = independent_rows(np.concatenate([start[start < c_in.size], violated]), blocks)
     scale = tolerance * max(1.0, np.abs(c_in).max(initial=0.0))
     seen = set()
     for _ in range(max_changes):
@@ -226,8 +226,7 @@ def solve_qp(
         used, mu_active = active, kkt.multipliers[c_eq.size :]
         predicted = c_in + a_in @ kkt.step
         predicted[active] = np.inf
-        violated = np.flatnonzero(predicted < -scale)
-        violated = violated[np.argsort(predicted[violated])]
+        violated = _most_violated(np.flatnonzero(predicted < -scale), predicted, blocks)
         negative = mu_active < -tolerance * max(1.0, np.abs(mu_active).max(initial=0.0))
         if not violated.size and not negative.any():
             break
@@ -246,6 +245,15 @@ def solve_qp(
     mu_in = np.zeros(c_in.size)
     mu_in[used] = mu_active
     return kkt.step, kkt.multipliers[: c_eq.size], mu_in, used
+
+
+def _most_violated(rows, values, blocks):
+    """``rows`` from the most violated (lowest ``values``) on; with ``blocks``, the most
+    violated row of each block only."""
+    rows = rows[np.argsort(values[rows], kind="stable")]
+    if blocks is None:
+        return rows
+    return rows[np.sort(np.unique(blocks[0][rows], return_index=True)[1])]
 
 
 DEPENDENT = 1e-6  # a row whose part outside its block's span is below this share of it

@@ -287,6 +287,18 @@ def test_many_copies_of_an_obstacle_give_the_path_of_one():
     assert copies.objective == pytest.approx(one.objective, rel=1e-9)
 
 
+def test_a_cluster_of_overlapping_spheres_is_cleared_as_their_union():
+    rng = np.random.default_rng(5)
+    centers = [0.5, 0.0, 0.1] + rng.normal(scale=0.02, size=(40, 3))
+    radii = rng.uniform(0.15, 0.25, size=40)
+    result = solve_best(many_spheres(61, centers, radii))
+    assert result.converged and result.constraint_violation < 1e-8
+    assert result.dynamics_violation < 1e-8 * 9.81
+    # the largest sphere alone is cleared by a path that is no longer
+    largest = solve_best(many_spheres(61, centers[[np.argmax(radii)]], [radii.max()]))
+    assert largest.objective <= result.objective * (1 + 1e-9)
+
+
 def test_many_spheres_print_nothing_but_the_summary(tmp_path):
     rng = np.random.default_rng(0)
     entries = "".join(
