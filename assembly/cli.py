@@ -324,7 +324,8 @@ def summary(report):
     lines = [
         f"{report['name']}: {report['status']} ({report['method']}), energy "
         f"{report['initial_energy']:.3e} -> {report['energy']:.3e}, "
-        f"{report['iterations']} iterations, {report['seconds']:.3f} s",
+        f"{report['iterations']} iterations, {report['seconds']:.3f} s"
+        + (f"; {report['message']}" if "time limit" in report.get("message", "") else ""),
     ]
     if worst is not None:
         sides = " ".join(
@@ -422,6 +423,15 @@ def captions(report):
     return out or True
 
 
+def checked_seconds(path, seconds):
+    """``seconds`` as a float; ``SpecError`` on ``path`` unless positive and finite."""
+    if seconds is None:
+        return None
+    if not (math.isfinite(seconds) and 0 < seconds <= MAX_MAGNITUDE):
+        raise SpecError(path, "--max-seconds", f"expected a positive number, got {seconds}")
+    return float(seconds)
+
+
 def command_run(args, render_default=False, animate_default=False, labels_default=False):
     stages = Stages()
     spec, problem, placement, method = prepare(args.spec, args.method, args.snap, stages)
@@ -431,11 +441,7 @@ def command_run(args, render_default=False, animate_default=False, labels_defaul
         options["max_iterations"] = int(spec.solver["max_iterations"])
     seconds = args.max_seconds if args.max_seconds is not None else spec.solver.get("max_seconds")
     if seconds is not None:
-        if not (math.isfinite(seconds) and 0 < seconds <= MAX_MAGNITUDE):
-            raise SpecError(
-                args.spec, "--max-seconds", f"expected a positive number, got {seconds}"
-            )
-        options["max_seconds"] = float(seconds)
+        options["max_seconds"] = checked_seconds(args.spec, seconds)
     with stages(f"solved ({method})"):
         rounding = solve_rounded(problem, method, residual_limit(tolerance), **options)
     result, problem = rounding.result, rounding.problem
@@ -784,13 +790,16 @@ def command_fit(args):
 
 
 def spacetime_status(problem, trajectory):
-    """``infeasible`` where a constraint or the dynamics are violated (beyond 1e-8, and
-    1e-6 of the weight), else ``converged`` where the SQP stopped by its step rule, else
+    """``time_limit`` where the search stopped at ``--max-seconds``, else ``infeasible``
+    where a constraint or the dynamics are violated (beyond 1e-8, and 1e-6 of the
+    weight), else ``converged`` where the SQP stopped by its step rule, else
     ``max_iterations``."""
     g = float(np.linalg.norm(problem.gravity)) or 1.0
     feasible = trajectory.constraint_violation <= 1e-8 and (
         trajectory.dynamics_violation <= 1e-6 * problem.mass * g
     )
+    if trajectory.time_limited:
+        return "time_limit"
     if not feasible:
         return "infeasible"
     return "converged" if trajectory.converged else "max_iterations"
@@ -809,8 +818,9 @@ def command_spacetime(args):
             "--max-iterations",
             f"expected 1 to {MAX_ITERATIONS}, got {args.max_iterations}",
         )
+    seconds = checked_seconds(args.spec, args.max_seconds)
     if problem.spheres or problem.meshes:
-        trajectory = solve_best(problem, max_iterations=args.max_iterations)
+        trajectory = solve_best(problem, max_iterations=args.max_iterations, max_seconds=seconds)
     else:
         trajectory = solve(problem, max_iterations=args.max_iterations)
     status = spacetime_status(problem, trajectory)
@@ -825,6 +835,8 @@ def command_spacetime(args):
         "iterations": trajectory.iterations,
         "seconds": trajectory.seconds,
     }
+    if trajectory.time_limited:
+        report["message"] = f"stopped at the time limit of {seconds:g} s"
     table = io.StringIO()
     np.savetxt(
         table,
@@ -858,6 +870,7 @@ def command_spacetime(args):
             f"{problem.samples} samples, {trajectory.iterations} iterations, "
             f"{trajectory.seconds:.3f} s; dynamics violation {trajectory.dynamics_violation:.1e}, "
             f"constraint violation {trajectory.constraint_violation:.1e}"
+            + (f"; {report['message']}" if "message" in report else "")
         )
         print(f"wrote {out}/")
     return 0 if status == "converged" else 1
@@ -1106,6 +1119,9 @@ def parser():
     spacetime.add_argument("spec", type=Path)
     _outputs(spacetime, "trajectory.png and forces.png", "trajectory.gif")
     spacetime.add_argument("--max-iterations", type=int, default=50, help="of the SQP (50)")
+    spacetime.add_argument(
+        "--max-seconds", type=float, help="end the search past this time, with its best path"
+    )
     motion = sub.add_parser("motion", help="fly the parts of a spec into place")
     motion.add_argument("spec", type=Path, help="a spec, or the output folder of a run")
     motion.add_argument("-o", "--output", default="out")

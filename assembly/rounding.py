@@ -9,12 +9,14 @@ above the limit, each rounded parameter is freed alone in turn, and the one whos
 freeing leaves the least misfit is named where that misfit is within the limit.
 """
 
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from assembly.generated import solved
-from assembly.solvers import solve
+from assembly.solvers import Termination, solve, time_limit
+from assembly.solvers.base import past_time_limit
 
 
 @dataclass
@@ -67,9 +69,19 @@ def solve_rounded(problem, method, limit, **options):
 
     The result's counts (iterations, evaluations, seconds) are those of all the solves
     together, its history that of the continuous and the rounded solve. ``limit`` is
-    the residual under which a constraint holds.
+    the residual under which a constraint holds. ``max_seconds`` (default: that of the
+    method, ``solvers.time_limit``) bounds all the solves together.
     """
-    continuous = solve(problem, method, **options)
+    seconds = time_limit(method, options.pop("max_seconds", None))
+    deadline = None if seconds is None else time.perf_counter() + seconds
+
+    def timed(problem, **given):
+        """A solve with the time left of the whole rounding."""
+        if deadline is not None:
+            given["max_seconds"] = max(deadline - time.perf_counter(), 1e-3)
+        return solve(problem, method, **given, **options)
+
+    continuous = timed(problem)
     targets = rounded_parameters(problem)
     if not targets or largest_residual(continuous) > limit:
         return Rounding(problem, continuous, problem, continuous, [])
@@ -79,7 +91,7 @@ def solve_rounded(problem, method, limit, **options):
     fixed[targets] = True
     start = replace(continuous.state, parameters=values)
     rounded_problem = problem.with_parameters(values, fixed)
-    final = solve(rounded_problem, method, state=start, **options)
+    final = timed(rounded_problem, state=start)
     solves = [continuous, final]
     misfit = largest_residual(final)
     free_to_close, trials = None, []
@@ -87,7 +99,7 @@ def solve_rounded(problem, method, limit, **options):
         for k in targets:
             alone = fixed.copy()
             alone[k] = False
-            trial = solve(problem.with_parameters(values, alone), method, state=start, **options)
+            trial = timed(problem.with_parameters(values, alone), state=start)
             solves.append(trial)
             trials.append((largest_residual(trial), k))
         least, best = min(trials)
@@ -101,6 +113,8 @@ def solve_rounded(problem, method, limit, **options):
         seconds=sum(s.seconds for s in solves),
         history=continuous.history + final.history,
     )
+    if result.termination is Termination.TIME_LIMIT:
+        result = replace(result, message=past_time_limit({"max_seconds": seconds})[1])
     return Rounding(
         rounded_problem, result, problem, continuous, targets, misfit, free_to_close, bool(trials)
     )

@@ -57,6 +57,7 @@ class Trajectory:
     setup_seconds: float
     history: list = field(default_factory=list)  # x (n, 3) of every iterate
     converged: bool = True  # the SQP stopped by its step rule, not by the iteration limit
+    time_limited: bool = False  # it stopped at the time limit
 
 
 @dataclass
@@ -272,7 +273,7 @@ COARSEST = 51  # samples of the coarsest level of an obstacle problem
 REFINE = 4  # the factor between the sample intervals of successive levels
 
 
-def solve_best(problem, max_iterations=50):
+def solve_best(problem, max_iterations=50, max_seconds=None, deadline=None):
     """The best feasible trajectory from ``detour_starts``, found coarse and refined.
 
     An obstacle problem of more than ``COARSEST`` samples is first solved with about a
@@ -283,26 +284,73 @@ def solve_best(problem, max_iterations=50):
     only where contacts begin and end, so that each level costs a few sparse solves,
     and the fine solve stays in the coarse path's basin. ``iterations`` and
     ``seconds`` count every level and start.
+
+    ``max_seconds`` (or a ``time.perf_counter`` ``deadline``) bounds the whole search:
+    past it no further start or level is begun, the running SQP stops, and the best
+    trajectory so far is returned with ``time_limited`` set.
     """
     began = time.perf_counter()
+    if deadline is None and max_seconds is not None:
+        deadline = began + max_seconds
     obstacles = problem.planes or problem.spheres or problem.meshes
     if not obstacles or problem.samples <= COARSEST:
-        best, iterations = None, 0
+        best, iterations, limited = None, 0, False
         for start in detour_starts(problem):
-            trajectory = solve(problem, start=start, max_iterations=max_iterations)
+            trajectory = solve(
+                problem, start=start, max_iterations=max_iterations, deadline=deadline
+            )
             iterations += trajectory.iterations
+            limited = limited or trajectory.time_limited
             feasible = trajectory.constraint_violation <= 1e-8
             if feasible and (best is None or trajectory.objective < best.objective):
                 best = trajectory
+            if _past(deadline):
+                limited = True
+                break
         best = best if best is not None else trajectory
     else:
         intervals = max(COARSEST - 1, (problem.samples - 1) // REFINE)
-        coarse = solve_best(replace(problem, samples=intervals + 1), max_iterations)
+        coarse = solve_best(replace(problem, samples=intervals + 1), max_iterations, None, deadline)
         times = np.linspace(problem.start, problem.end, problem.samples)
         start = np.stack([np.interp(times, coarse.t, coarse.x[:, d]) for d in range(DIM)], 1)
-        best = solve(problem, start=start, max_iterations=max_iterations, touching=True)
+        if coarse.time_limited:
+            best = _trajectory_at(problem, start, coarse.iterations, began)
+        else:
+            best = solve(
+                problem, start=start, max_iterations=max_iterations, touching=True,
+                deadline=deadline,
+            )  # fmt: skip
         iterations = coarse.iterations + best.iterations
-    return replace(best, iterations=iterations, seconds=time.perf_counter() - began)
+        limited = coarse.time_limited or best.time_limited
+    return replace(
+        best,
+        iterations=iterations,
+        seconds=time.perf_counter() - began,
+        time_limited=limited,
+        converged=best.converged and not limited,
+    )
+
+
+def _past(deadline):
+    return deadline is not None and time.perf_counter() >= deadline
+
+
+def _trajectory_at(problem, x, iterations, began):
+    """The trajectory of positions ``x (n, 3)`` as they are, with the forces that the
+    dynamics give them: what a search stopped at the time limit returns at a level it
+    did not begin."""
+    layout = Layout(problem.samples)
+    g = np.asarray(problem.gravity, dtype=float)
+    h = problem.step
+    phi = np.zeros_like(x)
+    phi[1:-1] = x[2:] - 2 * x[1:-1] + x[:-2] - h * h * g
+    a_eq, b_eq = linear_constraints(problem, layout)
+    c_eq = a_eq @ layout.join(x, phi) - b_eq
+    c_in = inequalities(problem, layout, x)[0]
+    rows = 3 * (problem.samples - 2)
+    violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)
+    trajectory = _trajectory(problem, x, phi, violation, 0, began, 0.0, [x], False)
+    return replace(trajectory, iterations=iterations, time_limited=True)
 
 
 def _solve_by_axis(problem):
@@ -433,14 +481,16 @@ def _solve_by_axis_sparse(problem, setup):
     return x, phi, float(violation), setup
 
 
-def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=False):
+def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=False, deadline=None):
     """Minimize the force used; returns a ``Trajectory``.
 
     ``start`` is the starting path ``x (n, 3)`` (default: the straight line through the
     position constraints). The obstacle problems are not convex: the path found
     depends on the start. ``touching``: the inequalities that the start meets within
     ``1e-6`` of its obstacles' sizes are active from the first iteration (a start
-    interpolated from a solved path touches where the solution does).
+    interpolated from a solved path touches where the solution does). Past ``deadline``
+    (``time.perf_counter``) the SQP stops after its current iteration, with
+    ``time_limited`` set.
     """
     began = time.perf_counter()
     n = problem.samples
@@ -456,7 +506,7 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=Fals
     vector = layout.join(x, np.zeros((n, DIM)))
     setup = time.perf_counter() - began
     history = [x.copy()]
-    iterations, converged = 0, False
+    iterations, converged, limited = 0, False, False
     active = np.zeros(0, dtype=np.int64)
     if touching:
         c_in = inequalities(problem, layout, x)[0]
@@ -487,12 +537,18 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=Fals
         if _linear(problem):  # the QP was the problem: its solution is exact where it settled
             converged = settled
             break
+        if _past(deadline):
+            limited = True
+            break
     x, phi = layout.split(vector)
     c_in = inequalities(problem, layout, x)[0]
     c_eq = a_eq @ vector - b_eq
     rows = 3 * (n - 2)
     violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)
-    return _trajectory(problem, x, phi, violation, iterations, began, setup, history, converged)
+    trajectory = _trajectory(
+        problem, x, phi, violation, iterations, began, setup, history, converged
+    )
+    return replace(trajectory, time_limited=limited)
 
 
 def _trajectory(problem, x, phi, violation, iterations, began, setup, history, converged):

@@ -220,25 +220,28 @@ def sphere_flights(count, sizes, seeds):
             for seed in seeds:
                 spec = Path(folder) / f"spheres_{n}_{seed}.toml"
                 spec.write_text(sphere_flight(count, n, seed))
+                outputs = spec.with_suffix(".stdout"), spec.with_suffix(".stderr")
                 began = time.perf_counter()
-                child = subprocess.Popen(
-                    [
-                        sys.executable,
-                        "-m",
-                        "assembly",
-                        "spacetime",
-                        spec,
-                        "-o",
-                        spec.with_suffix(""),
-                    ],
-                    stdout=subprocess.PIPE,
-                    stderr=subprocess.DEVNULL,
-                    text=True,
-                )
-                out = child.stdout.read()
-                _, _, usage = os.wait4(child.pid, 0)
+                with open(outputs[0], "w") as stdout, open(outputs[1], "w") as stderr:
+                    child = subprocess.Popen(
+                        [
+                            sys.executable,
+                            "-m",
+                            "assembly",
+                            "spacetime",
+                            spec,
+                            "-o",
+                            spec.with_suffix(""),
+                        ],
+                        stdout=stdout,
+                        stderr=stderr,
+                    )
+                    _, _, usage = os.wait4(child.pid, 0)
                 wall = time.perf_counter() - began
-                status = out.split(",")[0].removeprefix("spacetime: ") if out else "(none)"
+                out, err = (path.read_text() for path in outputs)
+                if not out:
+                    sys.exit(f"spacetime failed on {spec.name}: {err.strip()}")
+                status = out.split(",")[0].removeprefix("spacetime: ")
                 print(
                     f"{n:5d} {seed:4d} {status:>13s} {wall:7.2f} {usage.ru_maxrss / 1024:8.0f} "
                     f"{len(out.splitlines())}",

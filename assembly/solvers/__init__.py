@@ -4,8 +4,9 @@
 algorithm. Shared options, honoured by every method: ``tolerance`` (energy, 1e-10),
 ``max_iterations`` (200), ``gradient_tolerance`` (1e-12), ``step_tolerance`` (1e-14),
 ``stationary_tolerance`` (1e-6), ``constraint_tolerance`` (1e-10), ``max_escapes``
-(stationary points to leave, 4), ``max_seconds`` (none; past it the run ends with its
-best state, ``Termination.TIME_LIMIT``, nlopt's global algorithms included) and
+(stationary points to leave, 4), ``max_seconds`` (none, or ``GLOBAL_SECONDS`` for
+nlopt's global algorithms, which have no stopping rule of their own; past it the run
+ends with its best state, ``Termination.TIME_LIMIT``) and
 ``callback`` (called with every ``Iteration``; a true return stops the run);
 ``base.stopping_test`` and ``base.stalled`` say how they are read. Each method
 documents its own.
@@ -13,6 +14,7 @@ documents its own.
 
 import difflib
 
+from assembly.limits import GLOBAL_SECONDS
 from assembly.solvers.base import run
 from assembly.solvers.descent import ConjugateGradient, SteepestDescent
 from assembly.solvers.newton import LevenbergMarquardt
@@ -25,7 +27,24 @@ SOLVERS = {
     for solver in (SteepestDescent(), ConjugateGradient(), LevenbergMarquardt(), SQP())
 }
 
-__all__ = ["SOLVERS", "Iteration", "SolveResult", "Termination", "method_names", "solve"]
+__all__ = [
+    "SOLVERS",
+    "Iteration",
+    "SolveResult",
+    "Termination",
+    "method_names",
+    "solve",
+    "time_limit",
+]
+
+
+def time_limit(method, max_seconds=None):
+    """``max_seconds``, or where it is ``None`` the default of ``method``:
+    ``GLOBAL_SECONDS`` for a global nlopt algorithm, else none."""
+    if max_seconds is not None:
+        return max_seconds
+    solver = get_solver(method)
+    return GLOBAL_SECONDS if getattr(solver, "global_", False) else None
 
 
 def method_names():
@@ -55,6 +74,7 @@ def solve(problem, method="newton", state=None, **options):
     Returns a ``SolveResult`` whose fields are the same for every method.
     """
     solver = get_solver(method)
+    options["max_seconds"] = time_limit(method, options.get("max_seconds"))
     if isinstance(solver, NloptSolver):
         return solver.solve(problem, state, **options)
     return run(solver, problem, state, **options)

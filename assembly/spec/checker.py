@@ -53,7 +53,7 @@ class Checker:
         if not math.isfinite(value):
             self.fail(where, f"expected a finite number, got {value}")
         if abs(value) > limit:
-            self.fail(where, f"expected at most {limit:.0e} in size, got {value:.3g}")
+            self.fail(where, f"expected at most {_amount(limit)} in size, got {_amount(value)}")
         if integer and not isinstance(value, int):
             self.fail(where, f"expected a whole number, got {value}")
         if positive and value <= 0:
@@ -139,3 +139,10 @@ def read_toml(path):
     if nesting(document) > MAX_NESTING:
         raise SpecError(path, "file", f"nested deeper than {MAX_NESTING}")
     return document
+
+
+def _amount(value):
+    """A number for an error line: an integer in full up to 1e9, else in three digits."""
+    if float(value).is_integer() and abs(value) < 1e9:
+        return f"{int(value):,}"
+    return f"{value:.3g}"

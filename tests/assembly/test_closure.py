@@ -11,7 +11,7 @@ from assembly.examples import mated_pose
 from assembly.generated import make
 from energies.rotations import exp, log
 
-from .cli_helpers import assemble
+from .cli_helpers import MESHES, assemble
 
 GAP = 3.0  # weld root gap at every joint, mm
 SIZE = "4"
@@ -287,3 +287,21 @@ def test_a_part_with_a_free_length_is_bound_through_its_ports_only(tmp_path, ent
     status, out, err = assemble("check", spec)
     assert status == 2 and err.count("\n") == 1 and f": {where}: " in err and what in err, err
     assert out == ""
+
+
+def test_max_seconds_bounds_the_continuous_and_the_rounded_solve_together(tmp_path, monkeypatch):
+    import assembly.rounding
+    from assembly import cli
+
+    limits = []
+    real = assembly.rounding.solve
+
+    def recorded(problem, method, **options):
+        limits.append(options["max_seconds"])
+        return real(problem, method, **options)
+
+    monkeypatch.setattr(assembly.rounding, "solve", recorded)
+    spec = MESHES / "closure.toml"
+    assert cli.main(["run", str(spec), "-o", str(tmp_path / "out"), "--max-seconds", "60"]) == 0
+    assert len(limits) >= 2  # the continuous solve, then the rounded one
+    assert limits[0] <= 60.0 and all(b < a for a, b in zip(limits, limits[1:], strict=False))

@@ -28,7 +28,7 @@ CASES = {
     "list as type": (replace('type = "mate"', 'type = ["mate"]'), "constraints[0].type"),
     "rotation of 1e300": (
         replace("rotation = [4.0, 3.0, -5.0]", "rotation = [1e300, 3.0, -5.0]"),
-        "parts.bend.rotation[0]: expected at most 1e+06 in size",
+        "parts.bend.rotation[0]: expected at most 1,000,000 in size, got 1e+300",
     ),
     "position of 1e300": (
         replace("position = [3.0, -2.0, 255.0]", "position = [1e300, -2.0, 255.0]"),
@@ -267,15 +267,17 @@ def test_view_of_a_damaged_output_folder_gives_one_line(tmp_path, damage):
     assert status == 2 and err.count("\n") == 1 and err.startswith("error: "), err
 
 
-def test_a_flight_of_ten_million_samples_is_refused(tmp_path):
+@pytest.mark.parametrize(("samples", "shown"), [("10000000", "10,000,000"), ("10001", "10,001")])
+def test_a_flight_past_ten_thousand_samples_is_refused(tmp_path, samples, shown):
     text = (
         (MESHES / "flight_obstacles.toml")
         .read_text()
-        .replace("samples = 101", "samples = 10000000")
+        .replace("samples = 101", f"samples = {samples}")
     )
     (tmp_path / "flight.toml").write_text(text)
     status, err = run_in_process(["spacetime", tmp_path / "flight.toml", "-o", tmp_path / "out"])
-    assert status == 2 and "time.samples: expected at most" in err, err
+    assert status == 2, err
+    assert f"time.samples: expected at most 10,000 in size, got {shown}" in err, err
     assert not (tmp_path / "out").exists()
 
 

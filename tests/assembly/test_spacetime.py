@@ -14,7 +14,7 @@ from assembly.spacetime import (
     solve_best,
 )
 
-from .cli_helpers import assemble
+from .cli_helpers import MESHES, assemble
 
 G = (0.0, 0.0, -9.81)
 CONTINUOUS_REST_TO_REST = 12.0 + 9.81**2  # int |a|^2 (cubic) + |g|^2 over one second
@@ -315,3 +315,22 @@ def test_many_spheres_print_nothing_but_the_summary(tmp_path):
     assert status in (0, 1), err
     lines = out.strip().splitlines()
     assert len(lines) == 2 and lines[0].startswith("spacetime: ") and lines[1].startswith("wrote")
+
+
+def test_a_search_stops_at_its_time_limit_with_its_best_path(tmp_path):
+    rng = np.random.default_rng(2)
+    problem = many_spheres(
+        1001, rng.uniform([0.2, -0.3, 0.0], [0.8, 0.3, 0.3], size=(100, 3)), [0.05] * 100
+    )
+    result = solve_best(problem, max_seconds=0.3)
+    assert result.time_limited and not result.converged
+    assert result.seconds < 3.0 and result.x.shape == (1001, 3)
+    assert result.dynamics_violation < 1e-8 * 9.81
+
+    spec = tmp_path / "flight.toml"
+    spec.write_text((MESHES / "flight_obstacles.toml").read_text())
+    status, out, err = assemble("spacetime", spec, "-o", tmp_path / "out", "--max-seconds", "1e-4")
+    assert status == 1, err
+    assert "spacetime: time_limit" in out and "stopped at the time limit of 0.0001 s" in out
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["status"] == "time_limit" and (tmp_path / "out" / "trajectory.csv").is_file()

@@ -289,3 +289,17 @@ def test_a_run_stops_at_its_time_limit_with_its_best_state(method):
     assert result.termination is Termination.TIME_LIMIT, result.brief_report()
     assert result.seconds < limit + 2.0
     assert result.energy <= result.initial_energy
+
+
+def test_a_global_nlopt_method_stops_at_its_default_time_limit(monkeypatch):
+    import assembly.solvers
+
+    assert assembly.solvers.time_limit("nlopt:GN_ISRES") == assembly.solvers.GLOBAL_SECONDS
+    assert assembly.solvers.time_limit("nlopt:LD_LBFGS") is None
+    assert assembly.solvers.time_limit("nlopt:GN_ISRES", 3.0) == 3.0
+    monkeypatch.setattr(assembly.solvers, "GLOBAL_SECONDS", 0.5)
+    problem, _ = examples.rectangular_loop(seed=3)
+    result = solve(problem, "nlopt:GN_ISRES", max_iterations=1_000_000, tolerance=1e-30)
+    assert result.termination is Termination.TIME_LIMIT, result.brief_report()
+    assert result.message == "stopped at the time limit of 0.5 s"
+    assert result.seconds < 2.5
