@@ -33,7 +33,7 @@ from assembly.outputs import (
 from assembly.pcf import pcf_text
 from assembly.rounding import solve_rounded, solved_parts
 from assembly.snap import TWIST_STEP_DEG, snap_mates, unmatched_ports
-from assembly.solvers import get_solver, method_names
+from assembly.solvers import get_solver, method_names, time_limit
 from assembly.solvers.nlopt_adapter import NloptSolver
 from assembly.spec import SpecError, build_problem, load_spec
 from assembly.spec.checker import shown_path
@@ -432,16 +432,25 @@ def checked_seconds(path, seconds):
     return float(seconds)
 
 
+def solver_options(spec, path, max_seconds=None):
+    """The options of ``solve_rounded`` that a spec's ``[solver]`` gives: ``tolerance``,
+    and ``max_iterations`` and ``max_seconds`` where set (``max_seconds``, from
+    ``--max-seconds``, over the spec's)."""
+    options = {"tolerance": float(spec.solver.get("tolerance", 1e-10))}
+    if "max_iterations" in spec.solver:
+        options["max_iterations"] = int(spec.solver["max_iterations"])
+    seconds = max_seconds if max_seconds is not None else spec.solver.get("max_seconds")
+    if seconds is not None:
+        options["max_seconds"] = checked_seconds(path, seconds)
+    return options
+
+
 def command_run(args, render_default=False, animate_default=False, labels_default=False):
     stages = Stages()
     spec, problem, placement, method = prepare(args.spec, args.method, args.snap, stages)
-    tolerance = float(spec.solver.get("tolerance", 1e-10))
-    options = {"tolerance": tolerance, "callback": _progress(sys.stderr)}
-    if "max_iterations" in spec.solver:
-        options["max_iterations"] = int(spec.solver["max_iterations"])
-    seconds = args.max_seconds if args.max_seconds is not None else spec.solver.get("max_seconds")
-    if seconds is not None:
-        options["max_seconds"] = checked_seconds(args.spec, seconds)
+    options = solver_options(spec, args.spec, args.max_seconds)
+    tolerance = options["tolerance"]
+    options["callback"] = _progress(sys.stderr)
     with stages(f"solved ({method})"):
         rounding = solve_rounded(problem, method, residual_limit(tolerance), **options)
     result, problem = rounding.result, rounding.problem
@@ -716,6 +725,7 @@ def command_fit(args):
             implicit=implicit,
             inlier_distance=args.inlier_distance,
             min_inliers=min_inliers,
+            max_seconds=checked_seconds(args.part, args.max_seconds),
         )
     except ValueError as error:
         raise SpecError(args.part, "fit", str(error)) from None
@@ -745,6 +755,9 @@ def command_fit(args):
             {"world_from_part": pose.tolist(), "rms": rms} for pose, rms in result.alternatives
         ],
     }
+    if result.time_limited:
+        limit = time_limit(args.method, args.max_seconds)
+        report["message"] = f"stopped at the time limit of {limit:g} s"
     out = output_folder(args.output)
     write_atomic(out / "poses.json", poses_json([stem], [result.world_from_part]))
     write_atomic(out / "report.json", report_json(report))
@@ -784,6 +797,7 @@ def command_fit(args):
             f"(nearest 80%: {result.trimmed_rms:.3e}), {100 * result.inliers:.1f}% of "
             f"{result.samples} samples within {result.inlier_distance:.3g}, "
             f"{result.iterations} iterations, {result.seconds:.2f} s{note}"
+            + (f"; {report['message']}" if "message" in report else "")
         )
         print(f"wrote {out}/")
     return 0 if result.status == "converged" else 1
@@ -892,10 +906,21 @@ def command_motion(args):
         name, parts, poses, fixed, layout = _solved_folder(args.spec, args.from_layout)
     else:
         name, parts, poses, fixed, layout = _solved_spec(args, stages)
+    seconds = checked_seconds(args.spec, args.max_seconds)
     with stages("planned the motion"):
-        motion = plan(parts, poses, fixed, explode=args.explode, layout=layout, floor=args.floor)
+        motion = plan(
+            parts,
+            poses,
+            fixed,
+            explode=args.explode,
+            layout=layout,
+            floor=args.floor,
+            deadline=None if seconds is None else began + seconds,
+        )
     report = motion_report(motion, time.perf_counter() - began)
     report["name"] = name
+    if seconds is not None and time.perf_counter() >= began + seconds:
+        report["message"] = f"stopped at the time limit of {seconds:g} s"
     out = output_folder(args.output)
     write_atomic(out / "report.json", report_json(report))
     write_atomic(out / "motion.csv", motion_csv(motion))
@@ -973,9 +998,9 @@ def command_batch(args):
 def _solved_spec(args, stages):
     """``(name, parts, poses, fixed, layout)`` of a spec solved as ``run`` solves it."""
     spec, problem, _, method = prepare(args.spec, None, None, stages)
-    tolerance = float(spec.solver.get("tolerance", 1e-10))
+    options = solver_options(spec, args.spec, args.max_seconds)
     with stages(f"solved ({method})"):
-        rounding = solve_rounded(problem, method, residual_limit(tolerance), tolerance=tolerance)
+        rounding = solve_rounded(problem, method, residual_limit(options["tolerance"]), **options)
     problem, state = rounding.problem, rounding.result.state
     parts = spec.parts
     if problem.parameters:
@@ -1026,7 +1051,7 @@ def motion_summary(report):
     parts = report["parts"]
     lines = [
         f"{report['name']}: motion {report['status']}, {len(parts)} parts flown in "
-        f"{report['seconds']:.1f} s",
+        f"{report['seconds']:.1f} s" + (f"; {report['message']}" if "message" in report else ""),
     ]
     if parts:
         least = min(parts, key=lambda p: p["clearance"])
@@ -1115,6 +1140,9 @@ def parser():
     fit.add_argument(
         "--min-inliers", type=float, help="status poor_fit (exit 1) below this share (0.5)"
     )
+    fit.add_argument(
+        "--max-seconds", type=float, help="end the fit past this time, with its best pose"
+    )
     spacetime = sub.add_parser("spacetime", help="least-force particle trajectory (spacetime)")
     spacetime.add_argument("spec", type=Path)
     _outputs(spacetime, "trajectory.png and forces.png", "trajectory.gif")
@@ -1133,6 +1161,11 @@ def parser():
     )
     motion.add_argument("--floor", type=float, help="a height (world z) every path keeps above")
     motion.add_argument("--no-render", action="store_true", help="write no motion.gif")
+    motion.add_argument(
+        "--max-seconds",
+        type=float,
+        help="end the solve and the paths past this time, with their best states",
+    )
     identify = sub.add_parser("identify", help="which library part a scan is, and where")
     identify.add_argument("scan", type=Path, help="a mesh or a point cloud")
     identify.add_argument("library", type=Path, help="a folder of meshes or a TOML manifest")

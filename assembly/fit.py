@@ -38,7 +38,7 @@ from scipy.spatial.transform import Rotation
 from assembly.overlap import OverlapGrid
 from assembly.part import Part
 from assembly.problem import Problem
-from assembly.solvers import solve
+from assembly.solvers import solve, time_limit
 from assembly.solvers.batched import solve_poses
 from assembly.solvers.result import Termination
 from energies.implicit import MeshImplicit, PointsImplicit
@@ -93,6 +93,7 @@ class FitResult:
     alternatives: list = field(default_factory=list)  # (world_from_part, rms) of equal fits
     path: list = field(default_factory=list)  # poses from the chosen start to the result
     candidates: int = 0
+    time_limited: bool = False  # it stopped at its time limit
 
 
 def surface_frame(surface, count, seed):
@@ -163,14 +164,23 @@ def robust_weights(distances, loss, trim, floor):
 
 
 def polish_many(
-    implicit, points, poses, iterations, loss=None, trim=0.0, floor=0.0, tolerance=STEP_TOLERANCE
+    implicit,
+    points,
+    poses,
+    iterations,
+    loss=None,
+    trim=0.0,
+    floor=0.0,
+    tolerance=STEP_TOLERANCE,
+    deadline=None,
 ):
     """Levenberg-Marquardt on the fit energy of ``K`` poses at once (``solve_poses``).
 
     The residual of a sample is the target's signed distance at ``x = R p + t``, its
     Jacobian ``[g, (R p) x g]`` by the increment convention of ``energies.rotations``;
     the weights are those of the robust loss or trimming. A pose stops once its step is
-    below ``tolerance`` (radians, and the target's diagonal for the translation).
+    below ``tolerance`` (radians, and the target's diagonal for the translation), and
+    every pose past ``deadline`` (``time.perf_counter``).
 
     Returns a ``PosesResult`` with ``poses (K, 4, 4)`` for its rotations and
     translations (``solve_poses``).
@@ -191,6 +201,7 @@ def polish_many(
         iterations,
         implicit.scale,
         tolerance,
+        deadline,
     )
 
 
@@ -202,7 +213,7 @@ def coherent(points, cells=50):
     return points[np.argsort((cell[:, 0] * cells + cell[:, 1]) * cells + cell[:, 2])]
 
 
-def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0, rounds=SEARCH):
+def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0, rounds=SEARCH, deadline=None):
     """The best of the candidate ``poses (K, 4, 4)`` for ``points (m, 3)``, by successive halving.
 
     Each round of ``SEARCH`` polishes the best poses of the previous round
@@ -214,14 +225,17 @@ def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0, rounds=SEARC
     (``LOOK_AROUND``), again while that finds a better pose, before it chooses.
 
     ``rounds`` are the halving rounds before the looking around: ``SEARCH``, or its
-    last rounds from the poses a ``screen`` kept.
+    last rounds from the poses a ``screen`` kept. Past ``deadline`` the polishing stops
+    and no further looking around begins.
 
     Returns ``(poses (k, 4, 4) best first, [(rms, pose)] best first, path of the best
     [(4, 4)], iterations)``.
     """
-    problem = (implicit, points, loss, trim, floor)
+    problem = (implicit, points, loss, trim, floor, deadline)
     poses, rms, full_rms, paths, iterations = _halve(*problem, poses, [[p] for p in poses], rounds)
     for _ in range(LOOK_AROUND_PASSES):
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
         rivals = _distinct(poses, rms, EQUALLY_GOOD * rms.min(), kept=RIVALS)
         if len(rivals) < 2:
             break
@@ -242,7 +256,7 @@ def search(implicit, points, poses, loss=None, trim=0.0, floor=0.0, rounds=SEARC
     return poses[order], [(full_rms[k], poses[k]) for k in order], paths[order[0]], iterations
 
 
-def _halve(implicit, points, loss, trim, floor, poses, paths, rounds):
+def _halve(implicit, points, loss, trim, floor, deadline, poses, paths, rounds):
     """Rounds of ``(kept, samples, iterations)`` of successive halving from ``poses (K, 4, 4)``.
 
     ``paths`` holds, for each pose, the list of ``(4, 4)`` poses that led to it.
@@ -254,7 +268,9 @@ def _halve(implicit, points, loss, trim, floor, poses, paths, rounds):
     iterations = 0
     for kept, count, steps in rounds:
         order = _distinct(poses, rms, np.inf, SAME_DEG, kept) if kept else np.arange(len(poses))
-        polished = polish_many(implicit, points[:count], poses[order], steps, loss, trim, floor)
+        polished = polish_many(
+            implicit, points[:count], poses[order], steps, loss, trim, floor, deadline=deadline
+        )
         poses, distances = polished.path[-1], polished.values
         paths = [paths[k] + list(polished.path[1:, i]) for i, k in enumerate(order)]
         rms = trimmed_rms(distances)
@@ -319,11 +335,13 @@ class _Stage:
         weights = robust_weights(self.distances(pose)[None], self.loss, self.trim, self.floor)
         self.binding.sqrt_weight = np.sqrt(weights[0])[:, None]
 
-    def run(self, pose, method, rounds, iterations):
+    def run(self, pose, method, rounds, iterations, deadline=None):
         """Polish a pose; returns ``(pose, iterations, path, converged)``: converged where
         the last round ended by the method's stopping rule or moved the pose no more."""
         total, path, converged = 0, [pose], False
         for _ in range(rounds):
+            if deadline is not None and time.perf_counter() >= deadline:
+                break
             self.reweight(pose)
             state = self.problem.initial_state()
             state.rotations[1], state.translations[1] = pose[:3, :3], pose[:3, 3]
@@ -334,6 +352,7 @@ class _Stage:
                 tolerance=0.0,
                 max_iterations=iterations,
                 max_escapes=0,
+                max_seconds=None if deadline is None else max(deadline - time.perf_counter(), 1e-3),
             )
             total += result.iterations
             previous, pose = pose, result.poses["part"]
@@ -438,6 +457,7 @@ def screen(points, target_mesh, implicit, seed=0, inlier_distance=None):
         "truncated",
         0.0,
         1e-6,
+        None,
         starts,
         [[p] for p in starts],
         SEARCH[:SCREEN_ROUNDS],
@@ -471,6 +491,8 @@ def fit(
     min_inliers=MIN_INLIERS,
     retries=POOR_FIT_RETRIES,
     screened=None,
+    max_seconds=None,
+    deadline=None,
 ):
     """Fit ``part_mesh`` onto ``target_mesh``; see the module docstring.
 
@@ -496,6 +518,10 @@ def fit(
     screened : the ``screen`` of these points onto this target (with this ``seed`` and
         the default ``loss`` and ``trim``), whose rounds the search then skips; its
         path starts at the screened poses
+    max_seconds : past this time (or the ``time.perf_counter`` ``deadline``) the search
+        and the refinement stop where they are and no retry begins; the result has
+        ``time_limited`` set, and is ``not_converged`` at best. Default: none, or
+        ``GLOBAL_SECONDS`` for a global nlopt ``method``.
 
     The status is ``poor_fit`` below ``min_inliers``, else ``converged`` where the
     refinement stopped by its rule (a step below ``STEP_TOLERANCE``, or ``CLOUD_STEP``
@@ -512,6 +538,9 @@ def fit(
     if cloud_target and method != "newton":
         raise ValueError(f"a point-cloud target takes method 'newton' only, not {method!r}")
     start = time.perf_counter()
+    if deadline is None:
+        seconds = time_limit(method, max_seconds)
+        deadline = None if seconds is None else start + seconds
     if implicit is None:
         implicit = PointsImplicit(target_mesh) if cloud_target else MeshImplicit(target_mesh)
     target_points = np.asarray(target_mesh if cloud_target else target_mesh.vertices)
@@ -534,7 +563,9 @@ def fit(
     if not inlier_distance > 0:
         raise ValueError(f"inlier_distance is a positive length, got {inlier_distance}")
     outer_implicit, implicit, floor = implicit, frame.implicit(implicit), 1e-6
-    ranked, candidates, path, searched = search(implicit, points, poses, loss, trim, floor, rounds)
+    ranked, candidates, path, searched = search(
+        implicit, points, poses, loss, trim, floor, rounds, deadline
+    )
     iterations += searched
     pose = ranked[0]
     count = len(points) if method == "newton" else min(len(points), MEDIUM_SAMPLES)
@@ -550,6 +581,7 @@ def fit(
         trim,
         floor,
         tolerance,
+        deadline,
     )
     pose, distances = refined.path[-1, 0], refined.values
     converged = bool(refined.converged[0])
@@ -560,22 +592,25 @@ def fit(
         normalized.apply_translation(-frame.target_centre)
         normalized.apply_scale(1.0 / frame.size)
         final = _Stage(Part("target", normalized, fixed=True), implicit, points, loss, trim, floor)
-        pose, used, tail, converged = final.run(pose, method, rounds=2, iterations=10)
+        pose, used, tail, converged = final.run(
+            pose, method, rounds=2, iterations=10, deadline=deadline
+        )
         iterations += used
         path += tail
         distances = final.distances(pose)[None]
     distances = frame.size * distances
     rms, trimmed = float(np.sqrt(np.mean(distances**2))), float(trimmed_rms(distances)[0])
     inliers = float(np.mean(np.abs(distances) <= inlier_distance))
+    limited = deadline is not None and time.perf_counter() >= deadline
     if inliers < min_inliers:
         status = "poor_fit"
     else:
-        status = "converged" if converged else "not_converged"
+        status = "converged" if converged and not limited else "not_converged"
     alternatives = [
         (frame.world(pose), frame.size * value)
         for pose, value in _equally_good(candidates, EQUALLY_GOOD_SIZE)
     ]
-    if status == "poor_fit" and retries > 0:
+    if status == "poor_fit" and retries > 0 and not limited:
         again = fit(
             part_mesh,
             target_mesh,
@@ -588,7 +623,9 @@ def fit(
             inlier_distance,
             min_inliers,
             retries - 1,
+            deadline=deadline,
         )
+        limited = again.time_limited
         if again.inliers > inliers:
             return replace(
                 again, iterations=again.iterations + iterations, seconds=time.perf_counter() - start
@@ -608,6 +645,7 @@ def fit(
         alternatives=alternatives if len(alternatives) > 1 else [],
         path=list(frame.world(np.array(path))),
         candidates=len(poses) if screened is None else screened.candidates,
+        time_limited=limited,
     )
 
 

@@ -25,6 +25,7 @@ row count is fixed. Unknowns are ordered by sample, so that the KKT system of ea
 is banded in time and solved in time linear in ``n`` (``solvers.sqp.solve_qp``).
 """
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -256,7 +257,7 @@ class PathProblem:
         return value - self.margin, gradient
 
 
-def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6):
+def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6, deadline=None):
     """Minimize the effort of a part's path subject to its clearance.
 
     Each iteration solves the QP of the Gauss-Newton model of the effort, damped as
@@ -267,7 +268,8 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6):
     clearance)|_1``, else the damping grows. Converged when no pose moves by more than
     ``tolerance`` part lengths in a step, with the clearance met and no active row
     pulling the wrong way. (A faceted mesh's distance is not smooth where the closest
-    facet changes, so that the last steps may shrink linearly there.)
+    facet changes, so that the last steps may shrink linearly there.) Past ``deadline``
+    (``time.perf_counter``) no further iteration begins.
     """
     path = problem.straight() if path is None else path
     penalty, converged, iterations, active = 0.0, False, 0, None
@@ -278,6 +280,8 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6):
         return problem.effort(candidate) + penalty * float(np.maximum(0.0, -clear).sum())
 
     while iterations < max_iterations:
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
         iterations += 1
         r, jac = problem.residual(path, jacobian=True)
         clear, clear_jac = problem.clearance(path, jacobian=True)

@@ -134,12 +134,15 @@ def plan(
     samples=31,
     margin=0.0,
     floor=None,
+    deadline=None,
 ):
     """The ``Motion`` of the free parts of an assembly into ``poses`` ``{name: (4, 4)}``.
 
     ``fixed (P,)`` bool marks the parts in place from the start; ``layout`` (``{name:
     (4, 4)}`` or None) the rough poses to start from instead of exploded ones; ``floor``
-    a height (world z) that every path keeps above.
+    a height (world z) that every path keeps above. Past ``deadline``
+    (``time.perf_counter``) each path stops improving: a flight not planned by then
+    keeps its first path, with status ``not_converged`` (or ``collides``).
     """
     movable = [k for k in range(len(parts)) if not fixed[k]]
     bodies = {k: body_of(parts[k].mesh) for k in movable}
@@ -159,7 +162,7 @@ def plan(
         problem = PathProblem(body, start, end, duration, count, obstacles, margin, floor)
         straight = problem.straight()
         first = _through(problem, corners) if corners else straight
-        solved = solve_path(problem, first)
+        solved = solve_path(problem, first, deadline=deadline)
         clearance = smallest_clearance(body, obstacles, *fine_poses(solved.path), floor)
         straight_clearance = smallest_clearance(body, obstacles, *fine_poses(straight), floor)
         status = "converged" if solved.converged else "not_converged"

@@ -13,6 +13,7 @@ recomputed from the residuals after each accepted step (a robust loss reweights)
 Increments follow ``energies.rotations``: ``R <- Exp(w) R``, ``t <- t + v``.
 """
 
+import time
 from typing import NamedTuple
 
 import numpy as np
@@ -34,7 +35,9 @@ class PosesResult(NamedTuple):
     iterations: np.ndarray
 
 
-def solve_poses(evaluate, weigh, rotations, translations, iterations, length, step_tolerance):
+def solve_poses(
+    evaluate, weigh, rotations, translations, iterations, length, step_tolerance, deadline=None
+):
     """Minimize ``sum_i w_ki r_ki^2`` for each pose ``k``.
 
     Parameters
@@ -46,6 +49,7 @@ def solve_poses(evaluate, weigh, rotations, translations, iterations, length, st
     iterations : the number of iterations (a pose that stops early stays where it is)
     length : the length that a translation is measured in for the step rule
     step_tolerance : the step below which a pose stops
+    deadline : a ``time.perf_counter`` time past which no further iteration begins
     """
     rotations, translations = rotations.copy(), translations.copy()
     count = len(rotations)
@@ -56,6 +60,8 @@ def solve_poses(evaluate, weigh, rotations, translations, iterations, length, st
     taken = np.zeros(count, dtype=np.int64)
     path = [_matrices(rotations, translations)]
     for _ in range(iterations):
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
         index = np.flatnonzero(moving)
         if index.size == 0:
             path.append(path[-1])

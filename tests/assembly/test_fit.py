@@ -220,3 +220,23 @@ def test_a_fit_lands_alike_at_any_scale_and_offset(scale, offset):
     result = fit(mesh, mesh, samples=2000)
     assert result.status == "converged" and result.inliers == 1.0
     assert result.rms <= 1e-9 * diagonal, result.rms / diagonal
+
+
+def test_a_fit_stops_at_its_time_limit_unconverged(tmp_path):
+    target = load_mesh(MESHES / "tee_equal.stl")
+    truth = motion(np.random.default_rng(7), 120, target.scale)
+    part = moved_copy(target, truth)
+    result = fit(part, target, max_seconds=1e-3)
+    assert result.time_limited and result.status in ("not_converged", "poor_fit")
+    assert result.seconds < 2.0
+    assert fit(part, target).status == "converged"  # the same fit without a limit
+
+    (tmp_path / "part.stl").write_bytes(part.export(file_type="stl"))
+    status, out, err = assemble(
+        "fit", tmp_path / "part.stl", MESHES / "tee_equal.stl", "-o", tmp_path / "out",
+        "--max-seconds", "0.001",
+    )  # fmt: skip
+    assert status == 1, err
+    assert out.splitlines()[0].endswith("; stopped at the time limit of 0.001 s")
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["message"] == "stopped at the time limit of 0.001 s"

@@ -125,3 +125,16 @@ def test_a_path_keeps_above_the_floor():
     assert problem.clearance(first)[0].min() < 0
     solved = solve_path(problem, first)
     assert solved.converged and solved.clearance >= -1e-6 * body.length
+
+
+def test_a_path_past_its_deadline_stops_with_its_first_path():
+    import time
+
+    body = box_body()
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=25.0)
+    ball.apply_translation([0.0, 28.0, 0.0])
+    start, end = pose([0, 0, 0], [-150.0, 0.0, 0.0]), pose([0, 0, 0], [150.0, 0.0, 0.0])
+    problem = PathProblem(body, start, end, 2.0, 31, obstacles=MeshImplicit(ball), margin=2.0)
+    solved = solve_path(problem, deadline=time.perf_counter())
+    assert solved.iterations == 0 and not solved.converged
+    np.testing.assert_array_equal(solved.path.translations, problem.straight().translations)
