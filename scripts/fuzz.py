@@ -1,6 +1,6 @@
-"""Fuzz ``assemble`` with mutated specs and fit inputs, each in a subprocess.
+"""Fuzz ``assemble`` with mutated specs and fit inputs, each run in a process of its own.
 
-    python scripts/fuzz.py [--specs 10000] [--fits 1000] [--seed 0] [--limit 30]
+    python scripts/fuzz.py [--specs 10000] [--fits 1000] [--seed 0] [--limit 30] [--jobs 2]
 
 Specs are mutations of the three-piece chain (``run``, after ``check``) and of the
 README's flight around a sphere (``spacetime``), half each (``tests/assembly/fuzzing.py``:
@@ -10,13 +10,26 @@ scale or offset taken to 1e-9 or 1e9, or hostile ``--samples``. Each run must ke
 property of ``fuzzing.outcome`` within ``--limit`` seconds. Printed: the counts by
 outcome, and each run that broke the property with its reason, input kept under
 ``--keep``.
+
+Each run is a child forked from this process once it has imported every module of
+the project, so that a run costs its own work rather than the imports: the child sets
+``sys.argv`` and calls ``assembly.command.entry``, the entry point of ``assemble``, with
+its standard output and error sent to files, and is killed past ``--limit``. With
+``--spawn`` each run is a fresh ``python -m assembly.cli`` instead. ``--jobs`` runs at a
+time, each in a folder of its own.
 """
 
 import argparse
+import importlib
+import os
+import pkgutil
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import time
+import traceback
 from collections import Counter
 from pathlib import Path
 
@@ -27,19 +40,154 @@ from hypothesis import HealthCheck, Phase, given, seed, settings
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tests.assembly.cli_helpers import assemble  # noqa: E402
 from tests.assembly.fuzzing import mutated, outcome, sources, written  # noqa: E402
 
 MESHES = ROOT / "meshes"
 
 
-def assemble_within(argv, cwd, limit):
-    """``(exit status, stderr)`` of a CLI run, the status ``None`` past ``limit`` s."""
-    try:
-        status, _, err = assemble(*argv, cwd=cwd, timeout=limit)
-    except subprocess.TimeoutExpired:
-        return None, ""
-    return status, err
+def warm():
+    """Import every module of the project, so that a forked child starts at once."""
+    import assembly
+    import energies
+
+    for package in (assembly, energies):
+        for module in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+            importlib.import_module(module.name)
+
+
+class Child:
+    """One run of ``assemble argv`` in ``folder``, forked or spawned."""
+
+    def __init__(self, argv, folder, spawn):
+        self.argv, self.folder = [str(a) for a in argv], folder
+        self.began = time.perf_counter()
+        self.streams = folder / ".stdout", folder / ".stderr"
+        if spawn:
+            env = {**os.environ, "PYTHONPATH": str(ROOT)}
+            with open(self.streams[0], "w") as out, open(self.streams[1], "w") as err:
+                command = [sys.executable, "-m", "assembly.cli", *self.argv]
+                self.pid = subprocess.Popen(
+                    command, cwd=folder, stdout=out, stderr=err, env=env
+                ).pid
+            return
+        sys.stdout.flush()
+        sys.stderr.flush()
+        self.pid = os.fork()
+        if self.pid == 0:
+            os._exit(self._child())
+
+    def _child(self):
+        try:
+            os.chdir(self.folder)
+            for fd, path in zip((1, 2), self.streams, strict=True):
+                os.dup2(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC), fd)
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            sys.argv = ["assemble", *self.argv]
+            from assembly.command import entry
+
+            entry()
+            return 0
+        except SystemExit as done:
+            code = done.code
+            if code is None or isinstance(code, int):
+                return code or 0
+            sys.stderr.write(f"{code}\n")
+            return 1
+        except BaseException:  # noqa: BLE001 - as the interpreter would end it
+            traceback.print_exc()
+            return 1
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+
+    def status(self, limit):
+        """The exit status once done (``None`` where it ran past ``limit`` s and was
+        killed), or ``False`` while it runs."""
+        pid, code = os.waitpid(self.pid, os.WNOHANG)
+        if pid == 0:
+            if time.perf_counter() - self.began <= limit:
+                return False
+            os.kill(self.pid, signal.SIGKILL)
+            os.waitpid(self.pid, 0)
+            return None
+        return os.waitstatus_to_exitcode(code)
+
+    def stderr(self):
+        return self.streams[1].read_text(errors="replace")
+
+
+class Runner:
+    """Up to ``jobs`` inputs at a time, each a list of runs in a folder of its own; the
+    outcome of each run counted under its input's label, or the input kept where a run
+    broke the property."""
+
+    def __init__(self, scratch, args):
+        self.args, self.counts, self.broken = args, Counter(), []
+        self.free = [Path(scratch) / f"slot{k}" for k in range(args.jobs)]
+        for folder in self.free:
+            folder.mkdir()
+        self.running = []  # (child, label, remaining runs)
+
+    def slot(self):
+        """An empty folder for the next input, once one is free."""
+        while not self.free:
+            self.poll()
+            time.sleep(0.002)
+        return emptied(self.free.pop())
+
+    def start(self, folder, label, runs):
+        self.running.append((Child(runs[0], folder, self.args.spawn), label, runs[1:]))
+
+    def poll(self):
+        for entry in list(self.running):
+            child, label, rest = entry
+            status = child.status(self.args.limit)
+            if status is False:
+                continue
+            self.running.remove(entry)
+            if self._counted(child, status, label) and rest:
+                self.running.append(
+                    (Child(rest[0], child.folder, self.args.spawn), label, rest[1:])
+                )
+            else:
+                self.free.append(child.folder)
+            done = sum(self.counts.values())
+            if done % 500 == 0:
+                print(f"{done} runs: {dict(self.counts)}", file=sys.stderr, flush=True)
+
+    def finish(self):
+        while self.running:
+            self.poll()
+            time.sleep(0.002)
+
+    def _counted(self, child, status, label):
+        err = child.stderr()
+        try:
+            if status is None:
+                raise AssertionError(f"ran past {self.args.limit:.0f} s")
+            if child.argv[0] == "check":
+                assert status in (0, 1, 2) and "Traceback" not in err, err
+                kind = "checked"
+            else:
+                kind = outcome(status, err, child.folder / "out")
+            self.counts[f"{label}: {kind}"] += 1
+            return True
+        except AssertionError as error:
+            self.counts[f"{label}: BROKEN"] += 1
+            kept = self.args.keep / f"{len(self.broken):05d}"
+            kept.mkdir(parents=True, exist_ok=True)
+            for path in child.folder.iterdir():
+                if path.is_file():
+                    shutil.copy(path, kept / path.name)
+            reason = (str(error).splitlines() or [""])[0][:200]
+            self.broken.append((kept, " ".join(child.argv[:1]), reason))
+            return False
+
+
+def emptied(folder):
+    for path in folder.iterdir():
+        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    return folder
 
 
 def hostile_mesh(rng, folder):
@@ -68,38 +216,7 @@ def hostile_mesh(rng, folder):
     return path, kind, extra
 
 
-def check_runs(runs, label, folder, limit, counts, broken, keep):
-    """Run each argv of ``runs`` in ``folder``; count its outcome under ``label``, or
-    keep its inputs and the reason where it broke the property."""
-    for argv in runs:
-        status, err = assemble_within(argv, folder, limit)
-        try:
-            if status is None:
-                raise AssertionError(f"ran past {limit:.0f} s")
-            if argv[0] == "check":
-                assert status in (0, 1, 2) and "Traceback" not in err, err
-                kind = "checked"
-            else:
-                kind = outcome(status, err, folder / "out")
-            counts[f"{label}: {kind}"] += 1
-        except AssertionError as error:
-            counts[f"{label}: BROKEN"] += 1
-            kept = keep / f"{len(broken):05d}"
-            kept.mkdir(parents=True, exist_ok=True)
-            for path in folder.iterdir():
-                if path.is_file():
-                    shutil.copy(path, kept / path.name)
-            broken.append((kept, argv[0], (str(error).splitlines() or [""])[0][:200]))
-            return
-
-
-def emptied(folder):
-    for path in folder.iterdir():
-        shutil.rmtree(path) if path.is_dir() else path.unlink()
-    return folder
-
-
-def fuzz_specs(command, document, folder, args, counts, broken):
+def fuzz_specs(command, document, runner, args):
     """``args.specs // 2`` mutations of ``document`` through ``command`` (and ``check``)."""
 
     @seed(args.seed)
@@ -112,16 +229,15 @@ def fuzz_specs(command, document, folder, args, counts, broken):
     )
     @given(mutant=mutated(document))
     def one(mutant):
-        spec = written(mutant, emptied(folder))
+        folder = runner.slot()
+        spec = written(mutant, folder)
         if spec is None:
-            counts["not writable as TOML"] += 1
+            runner.counts["not writable as TOML"] += 1
+            runner.free.append(folder)
             return
         runs = [["check", spec]] if command == "run" else []
         runs.append([command, spec, "-o", folder / "out"])
-        check_runs(runs, f"{command} spec", folder, args.limit, counts, broken, args.keep)
-        done = sum(counts.values())
-        if done % 100 == 0:
-            print(f"{done} runs: {dict(counts)}", file=sys.stderr, flush=True)
+        runner.start(folder, f"{command} spec", runs)
 
     one()
 
@@ -132,24 +248,31 @@ def main():
     parser.add_argument("--fits", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--limit", type=float, default=30.0)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--spawn", action="store_true", help="a fresh interpreter per run")
     parser.add_argument("--keep", type=Path, default=Path("fuzz-failures"))
     args = parser.parse_args()
-    counts, broken = Counter(), []
+    if not args.spawn:
+        warm()
+    began = time.perf_counter()
     documents = sources()
     with tempfile.TemporaryDirectory() as scratch:
-        folder = Path(scratch)
+        runner = Runner(scratch, args)
         for command in ("run", "spacetime"):
-            fuzz_specs(command, documents[command], folder, args, counts, broken)
+            fuzz_specs(command, documents[command], runner, args)
         rng = np.random.default_rng(args.seed)
         for _ in range(args.fits):
-            part, kind, extra = hostile_mesh(rng, emptied(folder))
+            folder = runner.slot()
+            part, kind, extra = hostile_mesh(rng, folder)
             runs = [["fit", part, MESHES / "cap.stl", "-o", folder / "out", *extra]]
-            check_runs(runs, f"fit ({kind})", folder, args.limit, counts, broken, args.keep)
-    for label, count in sorted(counts.items()):
+            runner.start(folder, f"fit ({kind})", runs)
+        runner.finish()
+    for label, count in sorted(runner.counts.items()):
         print(f"{count:6d}  {label}")
-    for kept, command, reason in broken:
+    for kept, command, reason in runner.broken:
         print(f"broken {kept} {command}: {reason}")
-    return 1 if broken else 0
+    print(f"{sum(runner.counts.values())} runs in {time.perf_counter() - began:.0f} s")
+    return 1 if runner.broken else 0
 
 
 if __name__ == "__main__":

@@ -7,8 +7,8 @@ wall 3.91. Proportions follow ASME B16.9 / B16.5 (long-radius elbows, equal tee,
 concentric 2 x 1 reducer, class 150 weld-neck flange, cap). Every mesh is a closed
 solid with outward normals; each ``<stem>.stl`` gets a ``<stem>.features.toml`` with
 its ports (axis out of the part, ``up`` for twist), points and surfaces. Running the
-script again writes the same bytes. Needs manifold3d for the booleans of the elbows
-and the tee (``pip install manifold3d``).
+script again writes the same bytes with manifold3d 3 (which the booleans of the elbows
+and the tee need: ``pip install "manifold3d<4"``; version 4 triangulates them otherwise).
 """
 
 import argparse

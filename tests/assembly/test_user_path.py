@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from assembly.fit import SEARCH, pose_error
+from assembly.fit import (
+    LOOK_AROUND,
+    LOOK_AROUND_PASSES,
+    REFINE_ITERATIONS,
+    RIVALS,
+    SEARCH,
+    pose_error,
+)
 from assembly.part import load_mesh
 from assembly.scans import Cloud, load_surface
 from energies.terms import AxisParallel, Mate
@@ -101,9 +108,13 @@ def test_fit_iterations_count_the_work_done(tmp_path):
     )
     assert status == 0, err
     report = json.loads(out)
-    # an exact copy: the poses stop as soon as they settle, short of the search's schedule
-    scheduled = sum((kept or report["candidates"]) * steps for kept, _, steps in SEARCH)
-    assert 0 < report["iterations"] < scheduled
+    # an exact copy: the poses stop as soon as they settle, short of the most the search,
+    # its passes around the rivals of a symmetric part (13 starts each) and the
+    # refinement could take
+    searched = sum((kept or report["candidates"]) * steps for kept, _, steps in SEARCH)
+    looked = sum((kept or 13 * RIVALS) * steps for kept, _, steps in LOOK_AROUND)
+    scheduled = searched + LOOK_AROUND_PASSES * looked + REFINE_ITERATIONS
+    assert 0 < report["iterations"] < scheduled / 2
 
 
 SPACETIME = """
