@@ -52,7 +52,8 @@ def warm():
 
     for package in (assembly, energies):
         for module in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
-            importlib.import_module(module.name)
+            if not module.name.endswith(".__main__"):  # which would run the command
+                importlib.import_module(module.name)
 
 
 class Child:
