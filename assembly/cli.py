@@ -836,7 +836,8 @@ def command_spacetime(args):
     if problem.spheres or problem.meshes:
         trajectory = solve_best(problem, max_iterations=args.max_iterations, max_seconds=seconds)
     else:
-        trajectory = solve(problem, max_iterations=args.max_iterations)
+        deadline = None if seconds is None else time.perf_counter() + seconds
+        trajectory = solve(problem, max_iterations=args.max_iterations, deadline=deadline)
     status = spacetime_status(problem, trajectory)
     report = {
         "command": "spacetime",

@@ -97,12 +97,14 @@ def solve_rounded(problem, method, limit, **options):
     free_to_close, trials = None, []
     if misfit > limit:
         for k in targets:
+            if deadline is not None and time.perf_counter() >= deadline:
+                break
             alone = fixed.copy()
             alone[k] = False
             trial = timed(problem.with_parameters(values, alone), state=start)
             solves.append(trial)
             trials.append((largest_residual(trial), k))
-        least, best = min(trials)
+        least, best = min(trials, default=(np.inf, None))
         if least <= limit:
             free_to_close = problem.parameter_name(best)
     result = replace(

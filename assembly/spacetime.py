@@ -295,7 +295,8 @@ def solve_best(problem, max_iterations=50, max_seconds=None, deadline=None):
     obstacles = problem.planes or problem.spheres or problem.meshes
     if not obstacles or problem.samples <= COARSEST:
         best, iterations, limited = None, 0, False
-        for start in detour_starts(problem):
+        starts = detour_starts(problem)
+        for k, start in enumerate(starts):
             trajectory = solve(
                 problem, start=start, max_iterations=max_iterations, deadline=deadline
             )
@@ -304,7 +305,7 @@ def solve_best(problem, max_iterations=50, max_seconds=None, deadline=None):
             feasible = trajectory.constraint_violation <= 1e-8
             if feasible and (best is None or trajectory.objective < best.objective):
                 best = trajectory
-            if _past(deadline):
+            if k + 1 < len(starts) and _past(deadline):  # starts left that are not tried
                 limited = True
                 break
         best = best if best is not None else trajectory
@@ -314,7 +315,7 @@ def solve_best(problem, max_iterations=50, max_seconds=None, deadline=None):
         times = np.linspace(problem.start, problem.end, problem.samples)
         start = np.stack([np.interp(times, coarse.t, coarse.x[:, d]) for d in range(DIM)], 1)
         if coarse.time_limited:
-            best = _trajectory_at(problem, start, coarse.iterations, began)
+            best = _trajectory_at(problem, start, began)
         else:
             best = solve(
                 problem, start=start, max_iterations=max_iterations, touching=True,
@@ -335,7 +336,7 @@ def _past(deadline):
     return deadline is not None and time.perf_counter() >= deadline
 
 
-def _trajectory_at(problem, x, iterations, began):
+def _trajectory_at(problem, x, began):
     """The trajectory of positions ``x (n, 3)`` as they are, with the forces that the
     dynamics give them: what a search stopped at the time limit returns at a level it
     did not begin."""
@@ -350,7 +351,7 @@ def _trajectory_at(problem, x, iterations, began):
     rows = 3 * (problem.samples - 2)
     violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)
     trajectory = _trajectory(problem, x, phi, violation, 0, began, 0.0, [x], False)
-    return replace(trajectory, iterations=iterations, time_limited=True)
+    return replace(trajectory, time_limited=True)
 
 
 def _solve_by_axis(problem):

@@ -63,25 +63,32 @@ class Child:
         self.argv, self.folder = [str(a) for a in argv], folder
         self.began = time.perf_counter()
         self.streams = folder / ".stdout", folder / ".stderr"
+        self.process = None
         if spawn:
             env = {**os.environ, "PYTHONPATH": str(ROOT)}
             with open(self.streams[0], "w") as out, open(self.streams[1], "w") as err:
                 command = [sys.executable, "-m", "assembly.cli", *self.argv]
-                self.pid = subprocess.Popen(
+                self.process = subprocess.Popen(
                     command, cwd=folder, stdout=out, stderr=err, env=env
-                ).pid
+                )
             return
         sys.stdout.flush()
         sys.stderr.flush()
         self.pid = os.fork()
         if self.pid == 0:
-            os._exit(self._child())
+            code = 1
+            try:
+                code = self._child()
+            finally:
+                os._exit(code)
 
     def _child(self):
         try:
             os.chdir(self.folder)
             for fd, path in zip((1, 2), self.streams, strict=True):
-                os.dup2(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC), fd)
+                opened = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+                os.dup2(opened, fd)
+                os.close(opened)
             signal.signal(signal.SIGINT, signal.default_int_handler)
             sys.argv = ["assemble", *self.argv]
             from assembly.command import entry
@@ -104,14 +111,25 @@ class Child:
     def status(self, limit):
         """The exit status once done (``None`` where it ran past ``limit`` s and was
         killed), or ``False`` while it runs."""
-        pid, code = os.waitpid(self.pid, os.WNOHANG)
-        if pid == 0:
-            if time.perf_counter() - self.began <= limit:
-                return False
+        if self.process is not None:
+            code = self.process.poll()
+        else:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            code = None if pid == 0 else os.waitstatus_to_exitcode(status)
+        if code is not None:
+            return code
+        if time.perf_counter() - self.began <= limit:
+            return False
+        self.kill()
+        return None
+
+    def kill(self):
+        if self.process is not None:
+            self.process.kill()
+            self.process.wait()
+        else:
             os.kill(self.pid, signal.SIGKILL)
             os.waitpid(self.pid, 0)
-            return None
-        return os.waitstatus_to_exitcode(code)
 
     def stderr(self):
         return self.streams[1].read_text(errors="replace")
@@ -160,6 +178,12 @@ class Runner:
         while self.running:
             self.poll()
             time.sleep(0.002)
+
+    def stop(self):
+        """Kill the runs still going (the fuzz ended early)."""
+        for child, _, _ in self.running:
+            child.kill()
+        self.running.clear()
 
     def _counted(self, child, status, label):
         err = child.stderr()
@@ -259,15 +283,18 @@ def main():
     documents = sources()
     with tempfile.TemporaryDirectory() as scratch:
         runner = Runner(scratch, args)
-        for command in ("run", "spacetime"):
-            fuzz_specs(command, documents[command], runner, args)
-        rng = np.random.default_rng(args.seed)
-        for _ in range(args.fits):
-            folder = runner.slot()
-            part, kind, extra = hostile_mesh(rng, folder)
-            runs = [["fit", part, MESHES / "cap.stl", "-o", folder / "out", *extra]]
-            runner.start(folder, f"fit ({kind})", runs)
-        runner.finish()
+        try:
+            for command in ("run", "spacetime"):
+                fuzz_specs(command, documents[command], runner, args)
+            rng = np.random.default_rng(args.seed)
+            for _ in range(args.fits):
+                folder = runner.slot()
+                part, kind, extra = hostile_mesh(rng, folder)
+                runs = [["fit", part, MESHES / "cap.stl", "-o", folder / "out", *extra]]
+                runner.start(folder, f"fit ({kind})", runs)
+            runner.finish()
+        finally:
+            runner.stop()
     for label, count in sorted(runner.counts.items()):
         print(f"{count:6d}  {label}")
     for kept, command, reason in runner.broken:

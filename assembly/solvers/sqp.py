@@ -208,13 +208,14 @@ def solve_qp(
     violated row of a block: the KKT matrix stays nonsingular however many obstacles
     meet at one sample, and nearly parallel rows (overlapping spheres) do not pin a
     sample to the far point where they cross. Where the only rows the step violates
-    depend on active ones, the QP stops at the step it has.
+    depend on active ones, the most violated takes the place of one of them
+    (``_swapped``), or the QP stops at the step it has.
     """
     a_eq, a_in = constraints.equality_jacobian, constraints.inequality_jacobian
     c_eq, c_in = constraints.equality, constraints.inequality
     start = np.zeros(0, dtype=np.int64) if active is None else np.asarray(active)
-    violated = _most_violated(np.flatnonzero(c_in < 0), c_in, blocks)
-    active = independent_rows(np.concatenate([start[start < c_in.size], violated]), blocks)
+    kept = independent_rows(start[start < c_in.size], blocks)
+    active = _joined(kept, np.flatnonzero(c_in < 0), c_in, blocks)
     scale = tolerance * max(1.0, np.abs(c_in).max(initial=0.0))
     seen = set()
     for _ in range(max_changes):
@@ -226,13 +227,17 @@ def solve_qp(
         used, mu_active = active, kkt.multipliers[c_eq.size :]
         predicted = c_in + a_in @ kkt.step
         predicted[active] = np.inf
-        violated = _most_violated(np.flatnonzero(predicted < -scale), predicted, blocks)
+        violated = np.flatnonzero(predicted < -scale)
         negative = mu_active < -tolerance * max(1.0, np.abs(mu_active).max(initial=0.0))
         if not violated.size and not negative.any():
             break
-        active = independent_rows(np.concatenate([used[~negative], violated]), blocks)
+        active = _joined(used[~negative], violated, predicted, blocks)
+        if np.array_equal(active, used) and violated.size:  # each depends on active rows
+            active = _swapped(used, mu_active, violated, predicted, blocks)
+            if active is None:
+                break
         if active.tobytes() in seen:
-            added = np.setdiff1d(independent_rows(np.concatenate([used, violated]), blocks), used)
+            added = np.setdiff1d(_joined(used, violated, predicted, blocks), used)
             if added.size:
                 active = np.union1d(used, added[np.argmin(predicted[added])])
             elif negative.any():
@@ -247,13 +252,37 @@ def solve_qp(
     return kkt.step, kkt.multipliers[: c_eq.size], mu_in, used
 
 
-def _most_violated(rows, values, blocks):
-    """``rows`` from the most violated (lowest ``values``) on; with ``blocks``, the most
-    violated row of each block only."""
-    rows = rows[np.argsort(values[rows], kind="stable")]
+def _joined(kept, violated, values, blocks):
+    """The sorted active set of the ``kept`` rows and the ``violated`` ones (by ``values``,
+    lowest first) that join them: every one without ``blocks``; with ``blocks``, of
+    those independent of the kept rows and of each other, the most violated one a block."""
+    violated = np.setdiff1d(violated, kept)
+    violated = violated[np.argsort(values[violated], kind="stable")]
     if blocks is None:
-        return rows
-    return rows[np.sort(np.unique(blocks[0][rows], return_index=True)[1])]
+        return np.union1d(kept, violated).astype(np.int64)
+    fresh = violated[np.isin(violated, independent_rows(np.concatenate([kept, violated]), blocks))]
+    fresh = fresh[np.sort(np.unique(blocks[0][fresh], return_index=True)[1])]
+    return np.union1d(kept, fresh).astype(np.int64)
+
+
+def _swapped(used, mu_used, violated, values, blocks):
+    """The active set with the most violated row in place of an active row of its block,
+    where every violated row depends on active ones: the row that the dual step of
+    Goldfarb and Idnani drops. With ``v = sum_j alpha_j a_j`` over the block's active
+    rows, it is the one of least ``mu_j / alpha_j`` among ``alpha_j > 0``; ``None``
+    where there is none (the rows contradict each other, or the row depends on rows
+    outside its block)."""
+    block, vector = blocks
+    row = violated[np.argmin(values[violated])]
+    mine = np.flatnonzero(block[used] == block[row])
+    if not mine.size:
+        return None
+    alpha = np.linalg.lstsq(vector[used[mine]].T, vector[row], rcond=None)[0]
+    positive = alpha > DEPENDENT * np.abs(alpha).max()
+    if not positive.any():
+        return None
+    ratio = np.where(positive, mu_used[mine] / np.where(positive, alpha, 1.0), np.inf)
+    return np.union1d(np.delete(used, mine[np.argmin(ratio)]), [row]).astype(np.int64)
 
 
 DEPENDENT = 1e-6  # a row whose part outside its block's span is below this share of it

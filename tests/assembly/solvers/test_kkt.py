@@ -149,3 +149,24 @@ def test_independent_rows_keep_a_basis_of_each_block_in_order_of_preference():
     assert independent_rows([3, 1], None).tolist() == [1, 3]
     zero = (np.array([0]), np.zeros((1, 3)))
     assert independent_rows([0], zero).size == 0
+
+
+def test_a_violated_row_that_depends_on_an_active_one_takes_its_place():
+    from assembly.problem import Constraints
+    from assembly.solvers.sqp import solve_qp
+
+    # min |d|^2 / 2 subject to d_z >= 1 (row 0, active at the start), d_z >= 2 (row 1,
+    # the most violated, parallel to row 0) and d_x >= 1 (row 2), all on one block
+    vectors = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    constraints = Constraints(
+        np.zeros(0), sp.csr_matrix((0, 3)), np.array([-1.0, -2.0, -1.0]), sp.csr_matrix(vectors)
+    )
+    step, _, multipliers, active = solve_qp(
+        sp.identity(3, format="csr"),
+        np.zeros(3),
+        constraints,
+        active=np.array([0]),
+        blocks=(np.zeros(3, dtype=np.int64), vectors),
+    )
+    np.testing.assert_allclose(step, [1.0, 0.0, 2.0], atol=1e-8)
+    assert active.tolist() == [1, 2] and multipliers[0] == 0.0
