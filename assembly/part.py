@@ -10,7 +10,7 @@ import numpy as np
 import trimesh
 
 from assembly.limits import MAX_MAGNITUDE, file_problem
-from energies.implicit import MeshImplicit, merge_digits
+from energies.implicit import MeshImplicit, merge_close_vertices
 from energies.surfaces import unit
 
 _DERIVED = {}  # (id(mesh), build) -> (weak reference to the mesh, what build made of it)
@@ -141,7 +141,8 @@ def load_mesh(path):
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError("the file holds no triangles")
     mesh = checked_mesh(mesh)
-    mesh.merge_vertices(digits_vertex=merge_digits(float(np.linalg.norm(mesh.extents))))
+    merge_close_vertices(mesh, float(np.linalg.norm(mesh.extents)))
+    mesh = checked_mesh(mesh)
     _MESHES[key] = mesh
     while len(_MESHES) > CACHED:
         _MESHES.pop(next(iter(_MESHES)))

@@ -34,6 +34,30 @@ def merge_digits(size):
     return max(8, int(np.ceil(-np.log10(1e-8 * size))))
 
 
+_ROUNDED = 2.0**62  # beyond this a coordinate rounded to an integer leaves int64
+
+
+def merge_close_vertices(mesh, size):
+    """Merge in place the vertices of ``mesh`` that lie within ``merge_digits(size)``
+    decimals of each other, by trimesh's ``merge_vertices``.
+
+    trimesh rounds each coordinate times ``10**digits`` to a 64-bit integer. Far from
+    the origin for its size, or very large, a mesh would overflow it and collapse to a
+    vertex or two; it is then merged about its centre, to as many digits as fit there
+    (still far finer than its size).
+    """
+    vertices = np.asarray(mesh.vertices)
+    digits = merge_digits(size)
+    if not len(vertices) or np.abs(vertices).max() * 10.0**digits < _ROUNDED:
+        mesh.merge_vertices(digits_vertex=digits)
+        return
+    centre = (vertices.min(axis=0) + vertices.max(axis=0)) / 2.0
+    reach = float(np.abs(vertices - centre).max()) or 1.0
+    mesh.apply_translation(-centre)
+    mesh.merge_vertices(digits_vertex=min(digits, int(np.floor(np.log10(_ROUNDED / reach)))))
+    mesh.apply_translation(centre)
+
+
 class MeshQuery(NamedTuple):
     """Answers of a mesh for ``m`` query points, all in the mesh's frame."""
 
@@ -60,7 +84,7 @@ class MeshImplicit:
             mesh.vertices, mesh.faces, max_edge=_MAX_EDGE * self.scale
         )
         split = trimesh.Trimesh(vertices, faces, process=False)
-        split.merge_vertices(digits_vertex=merge_digits(self.scale))  # the new midpoints
+        merge_close_vertices(split, self.scale)  # the new midpoints
         self.vertices = np.ascontiguousarray(split.vertices, dtype=np.float64)
         self.faces = np.ascontiguousarray(split.faces, dtype=np.int64)
         self.tree = igl.AABB()

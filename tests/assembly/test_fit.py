@@ -210,7 +210,16 @@ def test_a_fit_that_goes_on_from_its_screen_is_the_fit():
 
 
 @pytest.mark.parametrize(
-    "scale, offset", [(1e-9, 0.0), (1e-6, 0.0), (1.0, 0.0), (1e3, 0.0), (1e9, 0.0), (1.0, 1e6)]
+    "scale, offset",
+    [
+        (1e-9, 0.0),
+        (1e-6, 0.0),
+        (1.0, 0.0),
+        (1e3, 0.0),
+        (1e9, 0.0),
+        (1e12, 0.0),
+        (1.0, 1e6),
+    ],
 )
 def test_a_fit_lands_alike_at_any_scale_and_offset(scale, offset):
     mesh = load_mesh(MESHES / "elbow_45.stl").copy()
@@ -240,3 +249,25 @@ def test_a_fit_stops_at_its_time_limit_unconverged(tmp_path):
     assert out.splitlines()[0].endswith("; stopped at the time limit of 0.001 s")
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["message"] == "stopped at the time limit of 0.001 s"
+
+
+def test_a_part_a_billion_diagonals_out_keeps_its_shape(tmp_path):
+    # merged to 8 decimals its coordinates left int64 and it collapsed to one vertex,
+    # which any target "fitted" exactly
+    mesh = load_mesh(MESHES / "elbow_45.stl")
+    diagonal = float(np.linalg.norm(mesh.extents))
+    moved = mesh.copy()
+    moved.apply_translation([1e9 * diagonal, -0.5e9 * diagonal, 0.0])
+    moved.export(tmp_path / "far.obj")
+    assert len(load_mesh(tmp_path / "far.obj").vertices) == len(mesh.vertices)
+    status, out, err = assemble(
+        "fit", tmp_path / "far.obj", MESHES / "cap.stl", "-o", tmp_path / "a"
+    )
+    assert status == 1 and "poor_fit" in out, out + err
+    status, out, err = assemble(
+        "fit", tmp_path / "far.obj", MESHES / "elbow_45.stl", "-o", tmp_path / "b"
+    )
+    report = json.loads((tmp_path / "b" / "report.json").read_text())
+    assert report["inliers"] == 1.0 and report["status"] != "poor_fit", out + err
+    # within the precision its coordinates keep out there (1.2e-7 of the diagonal)
+    assert report["rms"] <= 1e-5 * diagonal

@@ -1,8 +1,10 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
 
-from energies.implicit import MeshImplicit
+from energies.implicit import MeshImplicit, merge_close_vertices, merge_digits
 from energies.surfaces import Cylinder, Sphere
 
 
@@ -148,3 +150,20 @@ def test_side_signed_distance_has_the_same_square_and_a_consistent_gradient():
             - implicit.side_implicit(points - step)[0] ** 2
         ) / (2 * eps)
         np.testing.assert_allclose(2 * value * gradient[:, j], numeric, atol=1e-6)
+
+
+MESHES = Path(__file__).resolve().parents[2] / "meshes"
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e6, 1e9, 1e12])
+def test_vertices_far_from_the_origin_merge_as_near_it(offset):
+    mesh = trimesh.load(MESHES / "elbow_45.stl", process=False)
+    expected = mesh.copy()
+    expected.merge_vertices(digits_vertex=merge_digits(mesh.scale))
+    moved = mesh.copy()
+    moved.apply_translation([offset * mesh.scale, -offset * mesh.scale, 0.0])
+    merge_close_vertices(moved, moved.scale)
+    assert len(moved.vertices) == len(expected.vertices)
+    np.testing.assert_allclose(moved.area, expected.area, rtol=max(1e-12, 1e-15 * offset * 10))
+    if offset == 0.0:  # near the origin, exactly trimesh's merge
+        np.testing.assert_array_equal(moved.vertices, expected.vertices)
