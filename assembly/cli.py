@@ -19,7 +19,13 @@ import numpy as np
 from assembly.analysis import NotFactored, diagnose, unconnected
 from assembly.command import watch_interrupts
 from assembly.cutlist import BOM_COLUMNS, CUTLIST_COLUMNS, bill_of_materials, csv_text, cutlist
-from assembly.limits import MAX_ITERATIONS, MAX_MAGNITUDE, MAX_SAMPLES, file_problem
+from assembly.limits import (
+    MAX_ITERATIONS,
+    MAX_MAGNITUDE,
+    MAX_SAMPLES,
+    MIN_SAMPLES,
+    file_problem,
+)
 from assembly.outputs import (
     WRITTEN,
     FolderBusy,
@@ -690,6 +696,17 @@ def fit_surfaces(part_path, target_path):
     return moving, fixed, implicit
 
 
+def _check_samples(path, samples, points):
+    """``SpecError`` unless ``--samples`` lies in ``MIN_SAMPLES..MAX_SAMPLES`` and a
+    scan given as ``points (n, 3)`` has at least ``MIN_SAMPLES`` of them."""
+    if not MIN_SAMPLES <= samples <= MAX_SAMPLES:
+        raise SpecError(
+            path, "--samples", f"expected {MIN_SAMPLES} to {MAX_SAMPLES:,}, got {samples}"
+        )
+    if isinstance(points, np.ndarray) and len(points) < MIN_SAMPLES:
+        raise SpecError(path, "points", f"{len(points)} points; a fit needs at least {MIN_SAMPLES}")
+
+
 def command_fit(args):
     from assembly.fit import MIN_INLIERS, fit
 
@@ -698,8 +715,7 @@ def command_fit(args):
         get_solver(args.method)
     except ValueError as error:
         raise SpecError(args.part, "--method", str(error)) from None
-    if not 0 < args.samples <= MAX_SAMPLES:
-        raise SpecError(args.part, "--samples", f"expected 1 to {MAX_SAMPLES}, got {args.samples}")
+    _check_samples(args.part, args.samples, moving)
     if args.inlier_distance is not None and not 0 < args.inlier_distance < np.inf:
         raise SpecError(
             args.part,
@@ -948,9 +964,8 @@ def command_identify(args):
 
     if not args.k > 0:
         raise SpecError(args.scan, "-k", f"expected a positive number, got {args.k}")
-    if not 0 < args.samples <= MAX_SAMPLES:
-        raise SpecError(args.scan, "--samples", f"expected 1 to {MAX_SAMPLES}, got {args.samples}")
     scan = _surface_file(args.scan)
+    _check_samples(args.scan, args.samples, scan.points if isinstance(scan, Cloud) else None)
     library = library_of(args.library)
     report = identify(
         scan.points if isinstance(scan, Cloud) else scan, library, args.k, args.samples

@@ -12,6 +12,7 @@ MAX_SPEC_BYTES = 64 * 2**20
 MAX_MESH_BYTES = 2 * 2**30
 MAX_NESTING = 64  # arrays and tables within each other in a spec
 MAX_SAMPLES = 1_000_000  # points sampled or fitted, per part or scan
+MIN_SAMPLES = 100  # points fitted: fewer sit on any surface, and cannot tell parts apart
 MAX_ITERATIONS = 1_000_000  # of any minimizer
 MAX_TIME_SAMPLES = 10_000  # of a spacetime trajectory
 GLOBAL_SECONDS = 20.0  # the time limit of nlopt's global algorithms where none is given

@@ -163,6 +163,21 @@ def test_too_many_samples_are_refused(tmp_path):
     assert status == 2 and err.count("\n") == 1 and "--samples" in err, err
 
 
+def test_too_few_samples_are_refused_and_the_fewest_still_tell_parts_apart(tmp_path):
+    # three samples sat on any surface: an elbow "fitted" the cap, converged
+    status, err = run_in_process(
+        ["fit", MESHES / "elbow_45.stl", MESHES / "cap.stl", "--samples", "3", "-o", tmp_path]
+    )
+    assert status == 2 and "--samples: expected 100 to 1,000,000, got 3" in err, err
+    np.save(tmp_path / "few.npy", np.random.default_rng(0).normal(size=(40, 3)))
+    status, err = run_in_process(["fit", tmp_path / "few.npy", MESHES / "cap.stl", "-o", tmp_path])
+    assert status == 2 and "40 points; a fit needs at least 100" in err, err
+    argv = ["fit", MESHES / "elbow_45.stl", MESHES / "cap.stl", "--samples", "100"]
+    assert run_in_process([*argv, "-o", tmp_path / "out"])[0] == 1
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["status"] == "poor_fit"
+
+
 @pytest.mark.parametrize("after", [0.3, 0.8, 3.0])  # importing, reading, solving
 def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path, after):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
