@@ -6,8 +6,10 @@ import os
 import signal
 import sys
 import threading
+from contextlib import contextmanager
 
 INTERRUPTS = []  # an entry per Ctrl-C this process has seen (``watch_interrupts``)
+HELD = []  # an entry per ``held_interrupts`` block running: Ctrl-C then waits for its end
 
 
 def watch_interrupts():
@@ -19,10 +21,26 @@ def watch_interrupts():
 
         def on_interrupt(signum, frame):
             INTERRUPTS.append(signum)
-            raise KeyboardInterrupt
+            if not HELD:
+                raise KeyboardInterrupt
 
         signal.signal(signal.SIGINT, on_interrupt)
     return INTERRUPTS
+
+
+@contextmanager
+def held_interrupts():
+    """Hold Ctrl-C while native code runs that an exception must not unwind through
+    (VTK rendering a frame: interrupted there, the process could end in a segmentation
+    fault); an interrupt that came meanwhile is raised as the block ends."""
+    seen = len(INTERRUPTS)
+    HELD.append(True)
+    try:
+        yield
+    finally:
+        HELD.pop()
+    if len(INTERRUPTS) > seen and not HELD:
+        raise KeyboardInterrupt
 
 
 def entry():

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from assembly.command import held_interrupts
 from energies.rotations import exp, log
 
 PALETTE = [
@@ -175,14 +176,15 @@ def _add_parts(pv, plotter, parts, poses, show_ports=True, labels=False):
 def render(parts, poses, path, size=(1280, 960), title=None, view="iso", labels=False):
     """Write a PNG of the parts at ``poses`` ``{name: world_from_part}``, framed on them all."""
     pv = _pyvista()
-    plotter = _plotter(pv, True, size)
-    _add_parts(pv, plotter, parts, poses, labels=labels)
-    if title:
-        plotter.add_text(title, font_size=12, color="black")
-    _frame(plotter, world_bounds(parts, poses), view)
-    with whole(path) as partial:
-        plotter.screenshot(str(partial))
-    plotter.close()
+    with held_interrupts():
+        plotter = _plotter(pv, True, size)
+        _add_parts(pv, plotter, parts, poses, labels=labels)
+        if title:
+            plotter.add_text(title, font_size=12, color="black")
+        _frame(plotter, world_bounds(parts, poses), view)
+        with whole(path) as partial:
+            plotter.screenshot(str(partial))
+        plotter.close()
 
 
 def along_path(path_of_poses, frames):
@@ -220,9 +222,10 @@ def _frames(plotter, count, pose, progress):
     """Render ``count`` frames, calling ``pose(k)`` to place the actors for frame ``k``."""
     images = []
     for k in range(count):
-        pose(k)
-        plotter.render()
-        images.append(plotter.screenshot(None, return_img=True))
+        with held_interrupts():
+            pose(k)
+            plotter.render()
+            images.append(plotter.screenshot(None, return_img=True))
         if progress is not None:
             progress(k + 1, count)
     return images
@@ -343,9 +346,10 @@ def _finish(plotter, path, show):
     if show:
         plotter.show()
     else:
-        with whole(path) as partial:
-            plotter.screenshot(str(partial))
-        plotter.close()
+        with held_interrupts():
+            with whole(path) as partial:
+                plotter.screenshot(str(partial))
+            plotter.close()
 
 
 def view_fit(part, target, after, implicit, png_path, view="iso"):

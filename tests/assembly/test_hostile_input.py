@@ -197,6 +197,31 @@ def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path, after):
         assert not path.name.startswith("."), path  # no temporary left half-written
 
 
+@pytest.mark.parametrize("delay", [0.0, 0.2, 0.5])
+def test_ctrl_c_while_the_demo_renders_says_interrupted_and_exits_130(tmp_path, delay):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    demo = subprocess.Popen(
+        [sys.executable, "-m", "assembly", "demo", "-o", str(tmp_path / "out")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    lines = []
+    for line in demo.stderr:  # VTK at work: interrupted there, it could crash
+        lines.append(line)
+        if line.startswith("rendering"):
+            break
+    time.sleep(delay)
+    demo.send_signal(signal.SIGINT)
+    out, err = demo.communicate(timeout=60)
+    err = "".join(lines) + err
+    assert demo.returncode == 130, out + err
+    assert err.strip().splitlines()[-1] == "interrupted" and "Traceback" not in out + err
+    for path in (tmp_path / "out").glob("*") if (tmp_path / "out").is_dir() else []:
+        assert not path.name.startswith("."), path
+
+
 def test_max_seconds_stops_a_slow_global_method_with_its_outputs(tmp_path):
     spec = chain_spec(
         tmp_path, replace("tolerance = 1e-14", 'tolerance = 1e-14\nmethod = "nlopt:GN_ISRES"')
