@@ -178,16 +178,20 @@ def test_too_few_samples_are_refused_and_the_fewest_still_tell_parts_apart(tmp_p
     assert report["status"] == "poor_fit"
 
 
-@pytest.mark.parametrize("after", [0.3, 0.8, 3.0])  # importing, reading, solving
-def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path, after):
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    demo = subprocess.Popen(
-        [sys.executable, "-m", "assembly", "demo", "-o", str(tmp_path / "out")],
+def demo_process(out):
+    """``assemble demo -o out`` started as a user starts it, its output piped."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "assembly", "demo", "-o", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        env=env,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
+
+
+@pytest.mark.parametrize("after", [0.3, 0.8, 3.0])  # importing, reading, solving
+def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path, after):
+    demo = demo_process(tmp_path / "out")
     time.sleep(after)
     demo.send_signal(signal.SIGINT)
     out, err = demo.communicate(timeout=60)
@@ -199,14 +203,7 @@ def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path, after):
 
 @pytest.mark.parametrize("delay", [0.0, 0.2, 0.5])
 def test_ctrl_c_while_the_demo_renders_says_interrupted_and_exits_130(tmp_path, delay):
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    demo = subprocess.Popen(
-        [sys.executable, "-m", "assembly", "demo", "-o", str(tmp_path / "out")],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
+    demo = demo_process(tmp_path / "out")
     lines = []
     for line in demo.stderr:  # VTK at work: interrupted there, it could crash
         lines.append(line)
