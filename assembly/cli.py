@@ -936,7 +936,8 @@ def command_motion(args):
         )
     report = motion_report(motion, time.perf_counter() - began)
     report["name"] = name
-    if seconds is not None and time.perf_counter() >= began + seconds:
+    cut = report["status"] != "converged" and seconds is not None
+    if cut and time.perf_counter() >= began + seconds:  # a flight's path stopped short
         report["message"] = f"stopped at the time limit of {seconds:g} s"
     out = output_folder(args.output)
     write_atomic(out / "report.json", report_json(report))

@@ -520,7 +520,8 @@ def fit(
         path starts at the screened poses
     max_seconds : past this time (or the ``time.perf_counter`` ``deadline``) the search
         and the refinement stop where they are and no retry begins; the result has
-        ``time_limited`` set, and is ``not_converged`` at best. Default: none, or
+        ``time_limited`` set where that cut its work short, and is then
+        ``not_converged`` at best. Default: none, or
         ``GLOBAL_SECONDS`` for a global nlopt ``method``.
 
     The status is ``poor_fit`` below ``min_inliers``, else ``converged`` where the
@@ -601,16 +602,19 @@ def fit(
     distances = frame.size * distances
     rms, trimmed = float(np.sqrt(np.mean(distances**2))), float(trimmed_rms(distances)[0])
     inliers = float(np.mean(np.abs(distances) <= inlier_distance))
-    limited = deadline is not None and time.perf_counter() >= deadline
+    # a refinement that stopped by its rule began in time, after the whole search
+    past = deadline is not None and time.perf_counter() >= deadline
+    limited = past and not converged
     if inliers < min_inliers:
         status = "poor_fit"
     else:
-        status = "converged" if converged and not limited else "not_converged"
+        status = "converged" if converged else "not_converged"
     alternatives = [
         (frame.world(pose), frame.size * value)
         for pose, value in _equally_good(candidates, EQUALLY_GOOD_SIZE)
     ]
-    if status == "poor_fit" and retries > 0 and not limited:
+    limited = limited or (status == "poor_fit" and retries > 0 and past)  # no retry begun
+    if status == "poor_fit" and retries > 0 and not past:
         again = fit(
             part_mesh,
             target_mesh,
