@@ -1,5 +1,5 @@
 """``python -m assembly``: the ``assemble`` command."""
 
-from assembly.command import entry
+from assembly.cli.entry import entry
 
 entry()

@@ -2,7 +2,7 @@
 
     python scripts/bench_assembly.py [--sizes 10 100 1000 2000] [--budget 60]
 
-Problems (``assembly.examples``): a chain of N straight pipes, the first fixed, and a
+Problems (``assembly.core.examples``): a chain of N straight pipes, the first fixed, and a
 closed ring of N wedges; each free part starts up to 12 degrees and 0.25 length units
 away from its place, every mate holds origins, axes and twist. Beside the project's
 methods, ``scipy.optimize.least_squares`` (method ``trf``) minimizes the same residuals
@@ -18,7 +18,7 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 
-from assembly import examples
+from assembly.core import examples
 from assembly.solvers import solve
 
 METHODS = ["newton", "sqp", "cg", "sd", "nlopt:LD_LBFGS", "nlopt:LD_SLSQP", "scipy:trf"]

@@ -2,10 +2,10 @@
 
     python scripts/bench_batch.py [--jobs 200] [--workers 2] [--samples 1000]
 
-Scans are made from the shipped fittings and the real meshes (../shared/real-meshes):
+Scans are made from the shipped fittings and the real meshes (meshes/real):
 a slab of 20 to 40% cut away, noise of 0.2% of the diagonal, turned and moved, saved as
 point clouds (``.npy``). Each job fits a scan onto its part (``assemble fit``). The same
-manifest runs twice: serially (each job through ``assembly.batch.run_job`` in this
+manifest runs twice: serially (each job through ``assembly.pipeline.batch.run_job`` in this
 process, one after another) and with ``assemble batch``'s LocalCluster of ``--workers``
 processes, a fresh output folder each. Printed: both wall times, the throughput ratio,
 the jobs' own seconds, and the per-job overhead of the batch (its wall time times the
@@ -27,17 +27,26 @@ import trimesh
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from assembly.batch import read_manifest, run_batch, run_job  # noqa: E402
-from assembly.part import load_mesh  # noqa: E402
+from assembly.core.part import load_mesh  # noqa: E402
+from assembly.pipeline.batch import read_manifest, run_batch, run_job  # noqa: E402
 
-REAL = ROOT.parent / "shared" / "real-meshes"
+REAL = ROOT / "meshes" / "real"
 SHIPPED = ("pipe_straight_100", "pipe_straight_250", "pipe_straight_500", "elbow_90")
 SHIPPED += ("elbow_45", "tee_equal", "reducer_concentric", "flange_weld_neck", "cap")
 
 
+REAL_MESHES = ("bunny.ply", "fandisk.obj", "featuretype.STL", "idler_riser.STL", "nut.ply")
+
+
 def sources():
+    """The meshes scans are made of: the shipped fittings and the real meshes; exits with
+    a line naming the first one missing, rather than measuring fewer."""
     out = [ROOT / "meshes" / f"{stem}.stl" for stem in SHIPPED]
-    return out + sorted(p for p in REAL.glob("*") if p.suffix.lower() in (".stl", ".obj", ".ply"))
+    out += [REAL / name for name in REAL_MESHES]
+    missing = [path for path in out if not path.is_file()]
+    if missing:
+        sys.exit(f"error: {missing[0]}: not found; the benchmark needs every source mesh")
+    return out
 
 
 def partial_scan(mesh, rng):

@@ -3,35 +3,36 @@
     python scripts/bench_energies.py [--repeats 5]
 
 Rows: a `fit` term of 100,000 samples against a mesh of about 100,000 faces (the
-fandisk of ../shared/real-meshes, subdivided twice; an icosphere where that folder is
-absent), and 10,000 port mates (a chain of 10,001 parts). Times are the median of the
-repeats of `Problem.evaluate`, which includes stacking into one CSR matrix; the tree is
-built once, before timing, and its build time is printed apart.
+fandisk of meshes/real, subdivided twice), and 10,000 port mates (a chain of 10,001
+parts). Times are the median of the repeats of `Problem.evaluate`, which includes
+stacking into one CSR matrix; the tree is built once, before timing, and its build time
+is printed apart.
 """
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-from assembly.part import Part
-from assembly.problem import Problem
+from assembly.core.part import Part
+from assembly.core.problem import Problem
 from energies.rotations import exp, matrix_from_pose
 from energies.terms import Mate, PointOnSurface
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "real-meshes"
+REAL = Path(__file__).resolve().parents[1] / "meshes" / "real"
 
 
 def target_mesh():
-    path = SHARED / "fandisk.obj"
-    if path.exists():
-        mesh = trimesh.load(path, force="mesh")
-        vertices, faces = trimesh.remesh.subdivide(mesh.vertices, mesh.faces)
-        vertices, faces = trimesh.remesh.subdivide(vertices, faces)
-        return "fandisk x16", trimesh.Trimesh(vertices, faces)
-    return "icosphere", trimesh.creation.icosphere(subdivisions=6)
+    path = REAL / "fandisk.obj"
+    if not path.is_file():
+        sys.exit(f"error: {path}: not found; the benchmark measures on it")
+    mesh = trimesh.load(path, force="mesh")
+    vertices, faces = trimesh.remesh.subdivide(mesh.vertices, mesh.faces)
+    vertices, faces = trimesh.remesh.subdivide(vertices, faces)
+    return "fandisk x16", trimesh.Trimesh(vertices, faces)
 
 
 def median_seconds(function, repeats):

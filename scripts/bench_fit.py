@@ -1,4 +1,4 @@
-"""Mesh fitting against the ICP peers, on the real meshes of ../shared/real-meshes.
+"""Mesh fitting against the ICP peers, on the real meshes of meshes/real.
 
     python scripts/bench_fit.py [--seeds 50] [--repeats 5] [--meshes fandisk.obj ...]
 
@@ -34,12 +34,12 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from assembly.fit import fit, pose_error
-from assembly.part import load_mesh
+from assembly.core.part import load_mesh
+from assembly.fitting.fit import fit, pose_error
 from energies.implicit import MeshImplicit
 from energies.rotations import exp, matrix_from_pose
 
-REAL = Path(__file__).resolve().parents[1].parent / "shared" / "real-meshes"
+REAL = Path(__file__).resolve().parents[1] / "meshes" / "real"
 MESHES = ["fandisk.obj", "featuretype.STL", "idler_riser.STL", "bunny.ply"]
 
 try:

@@ -2,12 +2,12 @@
 
     python scripts/bench_identify.py [--scans 3] [--distractors 50] [--large 100]
 
-The library holds every shipped fitting and every real mesh (../shared/real-meshes),
+The library holds every shipped fitting and every real mesh (meshes/real),
 plus ``--distractors`` variants of them: scaled by 0.8 or 1.25, or stretched along
 their longest axis by 1.3 or 0.75 (the 250 mm straight beside the 100 and 500 mm ones
 is a look-alike already). Each source gets ``--scans`` partial noisy scans (a slab of
 20 to 40% cut away, noise of 0.2% of the diagonal, turned and moved, as points), each
-identified by ``assembly.identify.identify``. Printed: the top-1 share, each wrong
+identified by ``assembly.fitting.identify.identify``. Printed: the top-1 share, each wrong
 answer (true -> found), the statuses, the runner-up of each scan with the winner's lead
 (the confusion between look-alikes), and, against a library of ``--large`` parts, the
 time of the first pass over it (once per process) and the cost of a scan over that of
@@ -27,9 +27,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from assembly.fit import fit  # noqa: E402
-from assembly.identify import described_part, identify  # noqa: E402
-from assembly.part import implicit_of, load_mesh  # noqa: E402
+from assembly.core.part import implicit_of, load_mesh  # noqa: E402
+from assembly.fitting.fit import fit  # noqa: E402
+from assembly.fitting.identify import described_part, identify  # noqa: E402
 from scripts.bench_batch import partial_scan, sources  # noqa: E402
 
 VARIANTS = (("scaled_0.8", 0.8, None), ("scaled_1.25", 1.25, None))

@@ -7,14 +7,14 @@ Cases: the peg into its bore from the exploded pose and from a tilted layout pos
 demo (25 free parts, exploded). For every flight, in the same run and the same scene
 (the parts already in place, as one signed distance):
 
-- ours: ``assembly.motion.plan`` (disassembly order, then the spacetime SQP);
+- ours: ``assembly.dynamics.motion.plan`` (disassembly order, then the spacetime SQP);
 - the straight interpolation from the same start (translation along the line,
   rotation by slerp, the same rest-to-rest timing);
 - OMPL's RRT-Connect on SE(3) (pip ``ompl``), a state valid where the part's surface
   samples are no deeper than 0.1 mm in the parts in place, its path simplified and
   timed as the straight one, over ``--seeds`` seeds (medians).
 
-Each row gives seconds, effort (N^2 s, ``assembly.motion.path``) and the smallest
+Each row gives seconds, effort (N^2 s, ``assembly.dynamics.motion.path``) and the smallest
 clearance on a grid 10 times finer than the samples, summed or least over the flights
 (RRT-Connect's over the flights it planned); ``collisions`` counts flights deeper than
 0.1 mm, ``failed plans`` those RRT-Connect found no path for within ``--time-limit``.
@@ -34,11 +34,12 @@ from scipy.spatial.transform import Rotation
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from assembly.motion.path import PathProblem, solve_path  # noqa: E402
-from assembly.motion.plan import fine_poses, plan, smallest_clearance, union_implicit  # noqa: E402
+from tests.assembly.dynamics.motion.test_motion_cli import key_spec, peg_spec  # noqa: E402
+
+from assembly.dynamics.motion.path import PathProblem, solve_path  # noqa: E402
+from assembly.dynamics.motion.plan import fine_poses, plan, smallest_clearance, union_implicit  # noqa: E402
 from assembly.solvers import solve  # noqa: E402
 from assembly.spec import build_problem, load_spec  # noqa: E402
-from tests.assembly.motion.test_motion_cli import key_spec, peg_spec  # noqa: E402
 
 CONTACT = 0.1  # mm
 NEWTON = 1e-3
@@ -179,7 +180,7 @@ def scaling():
     """Seconds of one path's solve (the peg from its layout pose) at more and more samples."""
     with tempfile.TemporaryDirectory() as folder:
         parts, poses, fixed, layout = solved_scene(peg_spec(Path(folder)))
-    from assembly.motion.body import body_of
+    from assembly.dynamics.motion.body import body_of
 
     body = body_of(parts[1].mesh)
     obstacles = union_implicit([parts[0]], poses)

@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from assembly.spacetime import Particle, solve, solve_best
-from assembly.spacetime_spec import load_spacetime
+from assembly.dynamics.particle import Particle, solve, solve_best
+from assembly.dynamics.particle_spec import load_spacetime
 
 G = np.array([0.0, 0.0, -9.81])
 

@@ -3,7 +3,7 @@
     python scripts/fuzz.py [--specs 10000] [--fits 1000] [--seed 0] [--limit 30] [--jobs 2]
 
 Specs are mutations of the three-piece chain (``run``, after ``check``) and of the
-README's flight around a sphere (``spacetime``), half each (``tests/assembly/fuzzing.py``:
+README's flight around a sphere (``spacetime``), half each (``tests/robustness/fuzzing.py``:
 hostile values, dropped keys, entries repeated up to 500 times, added keys). Fit inputs
 are shipped meshes made hostile: a NaN, huge or collapsed vertex, all faces flat, the
 scale or offset taken to 1e-9 or 1e9, or hostile ``--samples``. Each run must keep the
@@ -13,7 +13,7 @@ outcome, and each run that broke the property with its reason, input kept under
 
 Each run is a child forked from this process once it has imported every module of
 the project, so that a run costs its own work rather than the imports: the child sets
-``sys.argv`` and calls ``assembly.command.entry``, the entry point of ``assemble``, with
+``sys.argv`` and calls ``assembly.cli.entry.entry``, the entry point of ``assemble``, with
 its standard output and error sent to files, and is killed past ``--limit``. With
 ``--spawn`` each run is a fresh ``python -m assembly.cli`` instead. ``--jobs`` runs at a
 time, each in a folder of its own.
@@ -40,7 +40,7 @@ from hypothesis import HealthCheck, Phase, given, seed, settings
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tests.assembly.fuzzing import mutated, outcome, sources, written  # noqa: E402
+from tests.robustness.fuzzing import mutated, outcome, sources, written  # noqa: E402
 
 MESHES = ROOT / "meshes"
 
@@ -91,7 +91,7 @@ class Child:
                 os.close(opened)
             signal.signal(signal.SIGINT, signal.default_int_handler)
             sys.argv = ["assemble", *self.argv]
-            from assembly.command import entry
+            from assembly.cli.entry import entry
 
             entry()
             return 0

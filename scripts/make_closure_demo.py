@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from assembly.examples import mated_pose
-from assembly.generated import make
+from assembly.core.examples import mated_pose
+from assembly.piping.generated import make
 from energies.rotations import exp, log
 
 MESHES = Path(__file__).resolve().parents[1] / "meshes"

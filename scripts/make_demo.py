@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from assembly.examples import mated_pose
-from assembly.part import Port
-from assembly.snap import TWIST_STEP_DEG, nearest_twist
+from assembly.core.examples import mated_pose
+from assembly.core.part import Port
 from assembly.spec import read_toml
+from assembly.spec.snap import TWIST_STEP_DEG, nearest_twist
 from energies.rotations import exp, log
 
 MESHES = Path(__file__).resolve().parents[1] / "meshes"

@@ -22,7 +22,7 @@ from PIL import Image
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-REAL = ROOT.parent / "shared" / "real-meshes"
+REAL = ROOT / "meshes" / "real"
 PATH_FRAMES = (0, 6, -1)  # of assembly.gif: the rough layout, an early step, the result
 MOTION_FRAMES = (0, 40, 80, -1)  # of motion.gif: exploded, two stages, assembled
 

@@ -3,7 +3,7 @@
     python scripts/make_fit_example.py [--seed 0] [-o fandisk_scan.ply]
     python scripts/make_fit_example.py --seeds 20      # the errors over 20 seeds
 
-The scan holds 10,000 points of ``../shared/real-meshes/fandisk.obj``: the mesh with the
+The scan holds 10,000 points of ``meshes/real/fandisk.obj``: the mesh with the
 third of its surface beyond a random plane through it cut away, Gaussian noise of 0.2% of
 its diagonal, 5% clutter (points uniform in the bounding box, grown by a tenth) and a
 random rigid motion. ``-o`` writes the scan of ``--seed`` as a PLY point cloud and its
@@ -25,10 +25,10 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from assembly.fit import pose_error
-from assembly.part import load_mesh
+from assembly.core.part import load_mesh
+from assembly.fitting.fit import pose_error
 
-TARGET = Path(__file__).resolve().parents[1].parent / "shared" / "real-meshes" / "fandisk.obj"
+TARGET = Path(__file__).resolve().parents[1] / "meshes" / "real" / "fandisk.obj"
 POINTS, NOISE, CLUTTER, CUT = 10_000, 0.002, 0.05, 1.0 / 3.0
 
 

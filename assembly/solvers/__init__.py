@@ -14,7 +14,7 @@ documents its own.
 
 import difflib
 
-from assembly.limits import GLOBAL_SECONDS
+from assembly.core.limits import GLOBAL_SECONDS
 from assembly.solvers.base import run
 from assembly.solvers.descent import ConjugateGradient, SteepestDescent
 from assembly.solvers.newton import LevenbergMarquardt

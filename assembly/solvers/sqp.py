@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from assembly.problem import Constraints
+from assembly.core.problem import Constraints
 from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
 from assembly.solvers.base import Stop
 from assembly.solvers.newton import marquardt_scaling

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from assembly.problem import Problem
+from assembly.core.problem import Problem
 from assembly.spec.checker import SpecError
 from assembly.spec.reading import WORLD
 from energies.registry import ENERGIES

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import rtoml
 
-from assembly.limits import MAX_MAGNITUDE, MAX_NESTING, MAX_SPEC_BYTES, file_problem
+from assembly.core.limits import MAX_MAGNITUDE, MAX_NESTING, MAX_SPEC_BYTES, file_problem
 
 
 class SpecError(Exception):

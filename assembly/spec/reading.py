@@ -17,12 +17,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from assembly.generated import make, shape_of
-from assembly.limits import MAX_DEGREES, MAX_ITERATIONS, MAX_MAGNITUDE, file_problem
-from assembly.parameters import Parameter
-from assembly.part import Part, Port, load_mesh
-from assembly.ports import find_ports
-from assembly.problem import check_rigid
+from assembly.core.limits import MAX_DEGREES, MAX_ITERATIONS, MAX_MAGNITUDE, file_problem
+from assembly.core.parameters import Parameter
+from assembly.core.part import Part, Port, load_mesh
+from assembly.core.poses import check_rigid
+from assembly.piping.generated import make, shape_of
+from assembly.piping.ports import find_ports
 from assembly.spec.checker import Checker, read_toml, show, shown_path, suggestion
 from energies.registry import ENERGIES, Invalid
 from energies.rotations import exp
@@ -69,7 +69,7 @@ class Constraint:
     ``keys`` holds the entry as written (less ``type``, ``weight`` and ``hard``);
     ``values`` each key's resolved value (see ``energies.registry``); ``sides`` the index
     of the part each side of the term binds (``WORLD`` for the world frame), ``ends``
-    the sides that bind the end frame of their part (``assembly.parameters``), where
+    the sides that bind the end frame of their part (``assembly.core.parameters``), where
     their features are given; ``where``
     names the entry in messages and ``index`` is its place among the spec's constraints.
     """

@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from assembly.part import load_mesh
+from assembly.core.part import load_mesh
 
 ROOT = Path(__file__).resolve().parents[2]
 

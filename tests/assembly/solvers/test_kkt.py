@@ -152,7 +152,7 @@ def test_independent_rows_keep_a_basis_of_each_block_in_order_of_preference():
 
 
 def test_a_violated_row_that_depends_on_an_active_one_takes_its_place():
-    from assembly.problem import Constraints
+    from assembly.core.problem import Constraints
     from assembly.solvers.sqp import solve_qp
 
     # min |d|^2 / 2 subject to d_z >= 1 (row 0, active at the start), d_z >= 2 (row 1,

@@ -5,12 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from assembly import cli
+from assembly.cli import app as cli
 from assembly.solvers import solve
 from assembly.spec import build_problem, building, load_spec
 from energies.registry import ENERGIES, EnergyType, Key
-
-from ..cli_helpers import MESHES, chain_spec
+from tests.helpers import MESHES, chain_spec
 
 
 def one_term_each(monkeypatch, spec):
@@ -22,7 +21,7 @@ def one_term_each(monkeypatch, spec):
 def test_grouped_terms_stack_the_same_rows_as_one_term_per_constraint(monkeypatch, name):
     spec = load_spec(MESHES / name)
     if name == "demo_snap.toml":
-        from assembly.snap import snap_mates
+        from assembly.spec.snap import snap_mates
 
         for entry, where in snap_mates(spec, 40.0):
             spec.add(entry, where, snapped=True)

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from ..cli_helpers import assemble, chain_spec
+from tests.helpers import assemble, chain_spec
 
 GAP = """
 [solver]

@@ -1,0 +1,5 @@
+"""``python -m assembly.cli``: the ``assemble`` command."""
+
+from assembly.cli.entry import entry
+
+entry()

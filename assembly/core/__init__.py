@@ -1,0 +1,1 @@
+"""The core: parts, the global problem, parameters, diagnostics, limits, errors, statuses."""

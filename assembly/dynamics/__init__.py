@@ -1,0 +1,1 @@
+"""Things that move in time: the particle's spacetime constraints and assembly motion."""

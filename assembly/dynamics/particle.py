@@ -1,0 +1,590 @@
+"""Spacetime constraints for a particle (Witkin & Kass 1988), solved by sparse SQP.
+
+Samples ``x_0..x_{n-1}`` at ``t_i = start + i h``, forces ``f_i`` at the interior
+samples ``i = 1..n-2``; dynamics ``m (x_{i+1} - 2 x_i + x_{i-1}) / h^2 - f_i - m g = 0``
+there; objective ``R = h sum |f_i|^2``. Constraints: positions and velocities at a
+time (a velocity at sample ``k`` is ``(x_k - x_{k-1}) / h``, ``(x_1 - x_0) / h`` at the
+first; a time between two samples constrains the linear interpolation of the two
+samples' positions or velocities), and inequalities at every sample: above a plane,
+outside a sphere, outside a mesh (its implicit function, with a margin).
+
+The unknowns are the positions and the scaled forces ``phi_i = (h^2 / m) f_i`` (a
+position change), so that the dynamics rows read
+``x_{i+1} - 2 x_i + x_{i-1} - phi_i = h^2 g`` with coefficients of order one whatever
+``h``; ``R`` is ``(m^2 / h^3) sum |phi_i|^2``, a constant times ``sum |phi_i|^2``, whose
+Hessian ``2 I`` the solver uses (the minimizer does not depend on the constant; ``m/h^2``
+would reach 1e10 at n = 100,000). Each SQP iteration solves the quadratic program with
+the constraints linearized by one sparse KKT solve per active-set change
+(``assembly.solvers.sqp.solve_kkt``); with equalities only it is exact at once.
+Unknowns are ordered by time (``x_0, x_1, phi_1, x_2, phi_2, ...``), so the KKT matrix
+is banded: the forces are condensed out (their Hessian is diagonal), each multiplier
+sits among its row's samples, and LAPACK's band LU with partial pivoting factors the
+rest in time linear in ``n`` (``assembly.solvers.banded``). With equalities only the
+three axes share one matrix, which ``AxisSystem`` writes straight into band storage.
+
+The state is written per sample (``x`` then ``f``), so that a rigid part's pose and
+wrench can take the particle's place later.
+"""
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.sparse as sp
+
+from assembly.core.problem import Constraints
+from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
+from assembly.solvers.sqp import solve_kkt, solve_qp
+
+DIM = 3
+ON_SAMPLE = 1e-9  # of a step: a constraint's time this near a sample is on it
+
+
+@dataclass
+class Trajectory:
+    """A solved trajectory: ``t (n,)``, ``x (n, 3)``, ``f (n, 3)`` (zero at both ends)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    f: np.ndarray
+    objective: float
+    dynamics_violation: float  # largest |m a - f - m g|, in force units
+    constraint_violation: (
+        float  # largest violation of the position, velocity and inequality constraints
+    )
+    iterations: int
+    seconds: float
+    setup_seconds: float
+    history: list = field(default_factory=list)  # x (n, 3) of every iterate
+    converged: bool = True  # the SQP stopped by its step rule, not by the iteration limit
+    time_limited: bool = False  # it stopped at the time limit
+
+
+@dataclass
+class Particle:
+    """The problem: mass, gravity, time span and constraints."""
+
+    mass: float = 1.0
+    gravity: tuple = (0.0, 0.0, -9.81)
+    start: float = 0.0
+    end: float = 1.0
+    samples: int = 101
+    positions: list = field(default_factory=list)  # (time, (3,))
+    velocities: list = field(default_factory=list)  # (time, (3,))
+    planes: list = field(default_factory=list)  # (point (3,), unit normal (3,))
+    spheres: list = field(default_factory=list)  # (center (3,), radius)
+    meshes: list = field(default_factory=list)  # (MeshImplicit, margin)
+
+    @property
+    def step(self):
+        return (self.end - self.start) / (self.samples - 1)
+
+    def index(self, t):
+        """The sample nearest to time ``t``."""
+        return int(np.clip(round((t - self.start) / self.step), 0, self.samples - 1))
+
+    def weights(self, t):
+        """``[(sample, weight)]`` that interpolate linearly to time ``t``: one sample where
+        ``t`` lies on it (within ``ON_SAMPLE`` of a step), else the two around it."""
+        position = (t - self.start) / self.step
+        k = int(np.clip(np.floor(position), 0, self.samples - 1))
+        s = position - k
+        if s <= ON_SAMPLE or k == self.samples - 1:
+            return [(k, 1.0)]
+        if s >= 1.0 - ON_SAMPLE:
+            return [(k + 1, 1.0)]
+        return [(k, 1.0 - s), (k + 1, s)]
+
+    def on_samples(self):
+        """Whether every position and velocity constraint lies on a sample."""
+        times = [t for t, _ in self.positions + self.velocities]
+        return all(len(self.weights(t)) == 1 for t in times)
+
+
+class Layout:
+    """Column of each unknown in the time-ordered vector ``x_0, x_1, f_1, ..., x_{n-1}``.
+
+    ``dim`` numbers per sample: 3 for the particle, 1 for one axis of it.
+    """
+
+    def __init__(self, n, dim=DIM):
+        self.n, self.dim = n, dim
+        interior = np.arange(1, n - 1)
+        self.x_start = np.concatenate([[0], dim + 2 * dim * (np.arange(1, n) - 1)])
+        self.f_start = dim + 2 * dim * (interior - 1) + dim
+        self.size = dim * n + dim * (n - 2)
+
+    def x_columns(self, samples):
+        return self.x_start[np.asarray(samples)][:, None] + np.arange(self.dim)
+
+    def f_columns(self, samples):
+        return self.f_start[np.asarray(samples) - 1][:, None] + np.arange(self.dim)
+
+    def split(self, vector):
+        x = vector[self.x_columns(np.arange(self.n))]
+        f = np.zeros((self.n, self.dim))
+        f[1:-1] = vector[self.f_columns(np.arange(1, self.n - 1))]
+        return x, f
+
+    def join(self, x, f):
+        out = np.zeros(self.size)
+        out[self.x_columns(np.arange(self.n))] = x
+        out[self.f_columns(np.arange(1, self.n - 1))] = f[1:-1]
+        return out
+
+
+def _rows(count, width):
+    return np.repeat(np.arange(count), width)
+
+
+def linear_constraints(problem, layout):
+    """Equalities ``A S = b``: scaled dynamics, positions, velocities (all linear).
+
+    With ``layout.dim`` 3 the right-hand side is ``(rows,)``; with 1 (one axis, the
+    same matrix for each) it is ``(rows, 3)``, a column per axis.
+    """
+    n, h, d = problem.samples, problem.step, layout.dim
+    g = np.asarray(problem.gravity, dtype=float)
+    blocks, rhs = [], []
+    interior = np.arange(1, n - 1)
+    k = len(interior)
+
+    def values(vectors):
+        vectors = np.atleast_2d(vectors)
+        return vectors.reshape(-1) if d == DIM else vectors
+
+    if k:
+        # x_{i+1} - 2 x_i + x_{i-1} - phi_i = h^2 g, one row per interior sample and axis
+        # in time order x_{i-1} < x_i < phi_i < x_{i+1}: each row's columns come sorted
+        columns = np.stack(
+            [
+                layout.x_columns(interior - 1),
+                layout.x_columns(interior),
+                layout.f_columns(interior),
+                layout.x_columns(interior + 1),
+            ],
+            axis=-1,
+        )
+        data = np.broadcast_to([1.0, -2.0, -1.0, 1.0], columns.shape)
+        blocks.append(
+            sp.csr_matrix(
+                (data.ravel(), columns.ravel(), 4 * np.arange(d * k + 1)),
+                shape=(d * k, layout.size),
+            )
+        )
+        rhs.append(values(np.tile(h * h * g, (k, 1))))
+
+    def row(coefficients):
+        samples = list(coefficients)
+        cols = layout.x_columns(samples).ravel()
+        data = np.repeat([coefficients[i] for i in samples], d)
+        rows = np.tile(np.arange(d), len(samples))
+        return sp.csr_matrix((data, (rows, cols)), shape=(d, layout.size))
+
+    for t, value in problem.positions:
+        blocks.append(row(dict(problem.weights(t))))
+        rhs.append(values(np.asarray(value, dtype=float)))
+    for t, value in problem.velocities:
+        coefficients = {}
+        for i, weight in problem.weights(t):  # h v_i = x_i - x_{i-1}, and v_0 = v_1
+            i = max(i, 1)
+            coefficients[i] = coefficients.get(i, 0.0) + weight
+            coefficients[i - 1] = coefficients.get(i - 1, 0.0) - weight
+        blocks.append(row(coefficients))
+        rhs.append(values(h * np.asarray(value, dtype=float)))
+    if not blocks:
+        return sp.csr_matrix((0, layout.size)), np.zeros((0,) if d == DIM else (0, DIM))
+    return sp.vstack(blocks, format="csr"), np.concatenate(rhs)
+
+
+def inequalities(problem, layout, x):
+    """The inequalities ``c >= 0`` at ``x``: values ``c (q,)``, Jacobian ``(q, size)``, and
+    the blocks of ``solve_qp``: each row's sample ``(q,)`` and its gradient ``(q, 3)``
+    in that sample's position."""
+    n = problem.samples
+    values, gradients = [], []
+    for point, normal in problem.planes:
+        values.append((x - point) @ normal)
+        gradients.append(np.tile(normal, (n, 1)))
+    for center, radius in problem.spheres:
+        offset = x - center
+        distance = np.linalg.norm(offset, axis=1)
+        safe = np.where(distance > 0, distance, 1.0)
+        values.append(distance - radius)
+        gradients.append(offset / safe[:, None])
+    for implicit, margin in problem.meshes:
+        value, gradient = implicit.implicit(x)
+        values.append(value - margin)
+        gradients.append(gradient)
+    samples = np.tile(np.arange(n), len(values))
+    if not values:
+        return np.zeros(0), sp.csr_matrix((0, layout.size)), (samples, np.zeros((0, DIM)))
+    gradients = np.concatenate(gradients)
+    jacobian = sp.csr_matrix(
+        (gradients.ravel(), layout.x_columns(samples).ravel(), DIM * np.arange(samples.size + 1)),
+        shape=(samples.size, layout.size),
+    )
+    return np.concatenate(values), jacobian, (samples, gradients)
+
+
+def straight_start(problem):
+    """``x (n, 3)``: the straight line through the position constraints in time order."""
+    times = np.linspace(problem.start, problem.end, problem.samples)
+    if not problem.positions:
+        return np.zeros((problem.samples, DIM))
+    known = sorted(
+        ((problem.index(t), np.asarray(v, dtype=float)) for t, v in problem.positions),
+        key=lambda entry: entry[0],
+    )
+    at = np.array([times[i] for i, _ in known])
+    values = np.array([v for _, v in known])
+    return np.stack([np.interp(times, at, values[:, d]) for d in range(DIM)], axis=1)
+
+
+def detour_starts(problem):
+    """Starting paths for obstacle problems: the straight line, and detours around it.
+
+    The detours add ``A sin(pi s)`` (s from 0 to 1 over the time span) to the straight
+    line, with ``A`` twice the largest obstacle size, along the two directions across
+    the line (in the horizontal plane first, then up, against gravity). The straight
+    line itself is a start only where it clears the obstacles: through them, SQP
+    cannot tell which way out is better (IPOPT fails there too).
+    """
+    line = straight_start(problem)
+    chord = line[-1] - line[0]
+    up = -np.asarray(problem.gravity, dtype=float)
+    up = up / np.linalg.norm(up) if np.linalg.norm(up) > 0 else np.array([0.0, 0.0, 1.0])
+    along = chord / np.linalg.norm(chord) if np.linalg.norm(chord) > 0 else np.cross(up, [1, 0, 0])
+    side = np.cross(up, along)
+    if np.linalg.norm(side) < 1e-9:
+        side = np.cross(along, [1.0, 0.0, 0.0] if abs(along[0]) < 0.9 else [0.0, 1.0, 0.0])
+    side /= np.linalg.norm(side)
+    over = np.cross(along, side)
+    sizes = [r for _, r in problem.spheres] + [m.scale for m, _ in problem.meshes]
+    amplitude = 2.0 * max(sizes, default=0.0)
+    bump = np.sin(np.linspace(0.0, np.pi, problem.samples))[:, None]
+    detours = [line + amplitude * bump * d for d in (side, -side, over)]
+    values = inequalities(problem, Layout(problem.samples), line)[0]
+    clear = values.size == 0 or values.min() >= 0
+    return [line, *detours] if clear or amplitude == 0 else detours
+
+
+COARSEST = 51  # samples of the coarsest level of an obstacle problem
+REFINE = 4  # the factor between the sample intervals of successive levels
+
+
+def solve_best(problem, max_iterations=50, max_seconds=None, deadline=None):
+    """The best feasible trajectory from ``detour_starts``, found coarse and refined.
+
+    An obstacle problem of more than ``COARSEST`` samples is first solved with about a
+    ``REFINE``-th of its sample intervals (recursively, down to ``COARSEST``, where
+    every start of ``detour_starts`` is solved and the best feasible path kept); the
+    path found is interpolated in time to the full resolution and solved again from
+    there, its touching samples active from the start. The active set then changes
+    only where contacts begin and end, so that each level costs a few sparse solves,
+    and the fine solve stays in the coarse path's basin. ``iterations`` and
+    ``seconds`` count every level and start.
+
+    ``max_seconds`` (or a ``time.perf_counter`` ``deadline``) bounds the whole search:
+    past it no further start or level is begun, the running SQP stops, and the best
+    trajectory so far is returned with ``time_limited`` set.
+    """
+    began = time.perf_counter()
+    if deadline is None and max_seconds is not None:
+        deadline = began + max_seconds
+    obstacles = problem.planes or problem.spheres or problem.meshes
+    if not obstacles or problem.samples <= COARSEST:
+        best, iterations, limited = None, 0, False
+        starts = detour_starts(problem)
+        for k, start in enumerate(starts):
+            trajectory = solve(
+                problem, start=start, max_iterations=max_iterations, deadline=deadline
+            )
+            iterations += trajectory.iterations
+            limited = limited or trajectory.time_limited
+            feasible = trajectory.constraint_violation <= 1e-8
+            if feasible and (best is None or trajectory.objective < best.objective):
+                best = trajectory
+            if k + 1 < len(starts) and _past(deadline):  # starts left that are not tried
+                limited = True
+                break
+        best = best if best is not None else trajectory
+    else:
+        intervals = max(COARSEST - 1, (problem.samples - 1) // REFINE)
+        coarse = solve_best(replace(problem, samples=intervals + 1), max_iterations, None, deadline)
+        times = np.linspace(problem.start, problem.end, problem.samples)
+        start = np.stack([np.interp(times, coarse.t, coarse.x[:, d]) for d in range(DIM)], 1)
+        if coarse.time_limited:
+            best = _trajectory_at(problem, start, began)
+        else:
+            best = solve(
+                problem, start=start, max_iterations=max_iterations, touching=True,
+                deadline=deadline,
+            )  # fmt: skip
+        iterations = coarse.iterations + best.iterations
+        limited = coarse.time_limited or best.time_limited
+    return replace(
+        best,
+        iterations=iterations,
+        seconds=time.perf_counter() - began,
+        time_limited=limited,
+        converged=best.converged and not limited,
+    )
+
+
+def _past(deadline):
+    return deadline is not None and time.perf_counter() >= deadline
+
+
+def _trajectory_at(problem, x, began):
+    """The trajectory of positions ``x (n, 3)`` as they are, with the forces that the
+    dynamics give them: what a search stopped at the time limit returns at a level it
+    did not begin."""
+    layout = Layout(problem.samples)
+    g = np.asarray(problem.gravity, dtype=float)
+    h = problem.step
+    phi = np.zeros_like(x)
+    phi[1:-1] = x[2:] - 2 * x[1:-1] + x[:-2] - h * h * g
+    a_eq, b_eq = linear_constraints(problem, layout)
+    c_eq = a_eq @ layout.join(x, phi) - b_eq
+    c_in = inequalities(problem, layout, x)[0]
+    rows = 3 * (problem.samples - 2)
+    violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)
+    trajectory = _trajectory(problem, x, phi, violation, 0, began, 0.0, [x], False)
+    return replace(trajectory, time_limited=True)
+
+
+def _solve_by_axis(problem):
+    """The equality-only problem, whose three axes share one KKT matrix.
+
+    Returns ``x (n, 3)``, ``phi (n, 3)``, the largest constraint violation and the
+    seconds spent building the system.
+
+    The one-axis KKT system, with the forces condensed out (``phi_i = y_i / 2`` for the
+    multiplier ``y_i`` of the dynamics row ``i``), is
+
+        [[0, D^T, C^T], [D, -I/2, 0], [C, 0, 0]] (x, y, z) = (0, h^2 g, b)
+
+    with ``D`` the second differences and ``C`` the position and velocity rows. It is
+    written straight into band storage in time order (``AxisSystem``) and factored
+    once for the three right-hand sides. Where it is singular (too few constraints, or
+    repeated ones) the general sparse path gives the minimum-norm solution instead.
+    """
+    began = time.perf_counter()
+    system = AxisSystem(problem)
+    setup = time.perf_counter() - began
+    if not (problem.on_samples() and system.determined()):
+        return _solve_by_axis_sparse(problem, setup)
+    try:
+        factor = BandedLU.from_entries(system.size, system.order(), system.entries())
+        solution = refined_solve(factor, system.product, system.rhs, largest=2.0)
+    except (np.linalg.LinAlgError, NotBanded):
+        return _solve_by_axis_sparse(problem, setup)
+    n = problem.samples
+    x = solution[:n]
+    phi = np.zeros_like(x)
+    phi[1:-1] = solution[n : 2 * n - 2] / 2.0
+    violation = np.abs(system.constraint_rows(x) - system.rhs[2 * n - 2 :])
+    return x, phi, float(violation.max(initial=0.0)), setup
+
+
+class AxisSystem:
+    """The condensed one-axis KKT system of an equality-only problem, by its structure.
+
+    Unknowns: ``x_0..x_{n-1}``, then the dynamics multipliers ``y_1..y_{n-2}``, then a
+    multiplier ``z_j`` per position and velocity constraint; ``rhs (size, 3)``.
+    """
+
+    def __init__(self, problem):
+        n, h = problem.samples, problem.step
+        self.n = n
+        g = np.asarray(problem.gravity, dtype=float)
+        # each constraint: the sample it ends at, whether it is a velocity, its value
+        ends, velocity, values = [], [], []
+        for t, value in problem.positions:
+            ends.append(problem.index(t))
+            velocity.append(False)
+            values.append(np.asarray(value, dtype=float))
+        for t, value in problem.velocities:
+            ends.append(max(problem.index(t), 1))
+            velocity.append(True)
+            values.append(h * np.asarray(value, dtype=float))
+        self.ends = np.array(ends, dtype=np.int64)
+        self.velocity = np.array(velocity, dtype=bool)
+        self.size = 2 * n - 2 + len(ends)
+        self.rhs = np.zeros((self.size, DIM))
+        self.rhs[n : 2 * n - 2] = h * h * g
+        if ends:
+            self.rhs[2 * n - 2 :] = values
+
+    def determined(self):
+        """Whether the matrix is nonsingular: no constraint repeats, and together they fix
+        a straight path ``a + b i`` (on which the force, the only cost, vanishes)."""
+        rows = np.column_stack([~self.velocity, np.where(self.velocity, 1, self.ends)])
+        repeated = len(np.unique(np.column_stack([self.ends, self.velocity]), axis=0)) < len(rows)
+        return not repeated and np.linalg.matrix_rank(rows.astype(float)) == 2
+
+    def order(self):
+        """Time order: each multiplier after the sample at the middle of its row."""
+        n = self.n
+        middle = np.concatenate(
+            [np.arange(n), np.arange(1, n - 1), self.ends - 0.5 * self.velocity]
+        )
+        return np.argsort(middle, kind="stable")
+
+    def entries(self):
+        """Families ``(rows, cols, values)`` of both triangles of the matrix."""
+        n = self.n
+        interior = np.arange(1, n - 1)
+        y = n + interior - 1
+        z = 2 * n - 2 + np.arange(len(self.ends))
+        lower = [(y, interior + o, np.full(n - 2, c)) for o, c in ((-1, 1.0), (0, -2.0), (1, 1.0))]
+        lower.append((z, self.ends, np.ones(len(z))))
+        lower.append(
+            (z[self.velocity], self.ends[self.velocity] - 1, -np.ones(self.velocity.sum()))
+        )
+        upper = [(cols, rows, values) for rows, cols, values in lower]
+        return [*lower, *upper, (y, y, np.full(n - 2, -0.5))]
+
+    def product(self, solution):
+        """The matrix times ``solution (size, 3)``."""
+        n = self.n
+        x, y, z = solution[:n], solution[n : 2 * n - 2], solution[2 * n - 2 :]
+        out = np.empty_like(solution)
+        padded = np.zeros((n + 2, DIM))
+        padded[2:n] = y  # y_i sits at padded[i + 1]
+        out[:n] = padded[2:] - 2 * padded[1:-1] + padded[:-2]  # D^T y
+        np.add.at(out, self.ends, z)
+        np.add.at(out, self.ends[self.velocity] - 1, -z[self.velocity])
+        out[n : 2 * n - 2] = x[2:] - 2 * x[1:-1] + x[:-2] - y / 2.0
+        out[2 * n - 2 :] = self.constraint_rows(x)
+        return out
+
+    def constraint_rows(self, x):
+        """``C x (constraints, 3)``: positions, and velocities times ``h``, at ``x (n, 3)``."""
+        previous = np.where(self.velocity[:, None], x[np.maximum(self.ends - 1, 0)], 0.0)
+        return x[self.ends] - previous
+
+
+def _solve_by_axis_sparse(problem, setup):
+    """``_solve_by_axis`` by the general KKT solve, which regularizes where singular."""
+    layout = Layout(problem.samples, dim=1)
+    a_eq, b_eq = linear_constraints(problem, layout)
+    hessian = sp.diags(np.where(_is_force(layout), 2.0, 0.0), format="csr")
+    kkt = solve_kkt(
+        hessian, np.zeros((layout.size, DIM)), a_eq, -b_eq, regularization=0, banded=True
+    )
+    x = kkt.step[layout.x_columns(np.arange(layout.n))[:, 0]]
+    phi = np.zeros_like(x)
+    phi[1:-1] = kkt.step[layout.f_columns(np.arange(1, layout.n - 1))[:, 0]]
+    residual = a_eq @ kkt.step - b_eq
+    violation = np.abs(residual[layout.n - 2 :]).max(initial=0.0)  # after the dynamics rows
+    return x, phi, float(violation), setup
+
+
+def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=False, deadline=None):
+    """Minimize the force used; returns a ``Trajectory``.
+
+    ``start`` is the starting path ``x (n, 3)`` (default: the straight line through the
+    position constraints). The obstacle problems are not convex: the path found
+    depends on the start. ``touching``: the inequalities that the start meets within
+    ``1e-6`` of its obstacles' sizes are active from the first iteration (a start
+    interpolated from a solved path touches where the solution does). Past ``deadline``
+    (``time.perf_counter``) the SQP stops after its current iteration, with
+    ``time_limited`` set.
+    """
+    began = time.perf_counter()
+    n = problem.samples
+    if n < 3:
+        raise ValueError("a trajectory needs at least 3 samples")
+    if not (problem.planes or problem.spheres or problem.meshes):
+        x, phi, violation, setup = _solve_by_axis(problem)
+        return _trajectory(problem, x, phi, violation, 1, began, setup, [x], True)
+    layout = Layout(n)
+    a_eq, b_eq = linear_constraints(problem, layout)
+    hessian = sp.diags(np.where(_is_force(layout), 2.0, 0.0), format="csr")
+    x = straight_start(problem) if start is None else np.asarray(start, dtype=float)
+    vector = layout.join(x, np.zeros((n, DIM)))
+    setup = time.perf_counter() - began
+    history = [x.copy()]
+    iterations, converged, limited = 0, False, False
+    active = np.zeros(0, dtype=np.int64)
+    if touching:
+        c_in = inequalities(problem, layout, x)[0]
+        active = np.flatnonzero(c_in <= 1e-6 * _size(problem))
+    while iterations < max_iterations:
+        iterations += 1
+        c_in, a_in, blocks = inequalities(problem, layout, x)
+        gradient = hessian @ vector
+        c_eq = a_eq @ vector - b_eq
+        constraints = Constraints(c_eq, a_eq, c_in, a_in)
+        step, _, mu_in, active = solve_qp(
+            hessian,
+            gradient,
+            constraints,
+            regularization=0,
+            banded=True,
+            active=active,
+            blocks=blocks,
+        )
+        vector = vector + step
+        x = layout.split(vector)[0]
+        history.append(x.copy())
+        # stationary where the step is nil and no active inequality pulls the wrong way
+        settled = mu_in.min(initial=0.0) >= -1e-8 * max(1.0, np.abs(mu_in).max(initial=0.0))
+        if np.abs(step).max(initial=0.0) <= tolerance * max(1.0, np.abs(vector).max()):
+            converged = settled
+            break
+        if _linear(problem):  # the QP was the problem: its solution is exact where it settled
+            converged = settled
+            break
+        if _past(deadline):
+            limited = True
+            break
+    x, phi = layout.split(vector)
+    c_in = inequalities(problem, layout, x)[0]
+    c_eq = a_eq @ vector - b_eq
+    rows = 3 * (n - 2)
+    violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)
+    trajectory = _trajectory(
+        problem, x, phi, violation, iterations, began, setup, history, converged
+    )
+    return replace(trajectory, time_limited=limited)
+
+
+def _trajectory(problem, x, phi, violation, iterations, began, setup, history, converged):
+    """The ``Trajectory`` of positions and scaled forces: forces, objective, dynamics check."""
+    h, m = problem.step, problem.mass
+    g = np.asarray(problem.gravity, dtype=float)
+    f = m * phi / (h * h)
+    acceleration = (x[2:] - 2 * x[1:-1] + x[:-2]) / (h * h)
+    dynamics = np.abs(m * acceleration - f[1:-1] - m * g).max(initial=0.0)
+    return Trajectory(
+        t=np.linspace(problem.start, problem.end, problem.samples),
+        x=x,
+        f=f,
+        objective=float(h * np.sum(f**2)),
+        dynamics_violation=float(dynamics),
+        constraint_violation=float(violation),
+        iterations=iterations,
+        seconds=time.perf_counter() - began,
+        setup_seconds=setup,
+        history=history,
+        converged=converged,
+    )
+
+
+def _size(problem):
+    """A length of the problem: the largest obstacle, or 1."""
+    sizes = [r for _, r in problem.spheres] + [m.scale for m, _ in problem.meshes]
+    return max(sizes, default=1.0)
+
+
+def _linear(problem):
+    return not problem.spheres and not problem.meshes
+
+
+def _is_force(layout):
+    mask = np.zeros(layout.size, dtype=bool)
+    mask[layout.f_columns(np.arange(1, layout.n - 1)).ravel()] = True
+    return mask

@@ -1,0 +1,209 @@
+"""Which library part is this scan, and where (``assemble identify SCAN LIBRARY``).
+
+A library is a folder of meshes (``.stl``, ``.obj``, ``.ply``, ``.off``; each named by
+its stem) or a TOML manifest of ``[[parts]]`` with ``name`` and ``mesh`` (relative to
+it). A cheap first pass prunes it before any fit:
+
+- by size: a scan lies on its part, so its diameter is at most the part's
+  (``DIAMETER_ABOVE`` for noise), and it is taken to span at least ``DIAMETER_BELOW`` of
+  it (a scan of less is a fragment, not a part);
+- by shape: of the parts left, the ``SCREENS`` whose shape signature
+  (``assembly.fitting.signature``: the distribution of local surface variation at radii in
+  absolute units) is nearest to the scan's are screened.
+
+A screen is the first rounds of a fit's search (``assembly.fitting.fit.screen``: every
+candidate rotation, on 81 and then 100 scan points); it gives the share of those
+points on the part (``inliers``) and the part's ``coverage`` at its best pose (the
+share of the part's surface samples within twice the inlier distance of a scan point).
+The ``FITS`` best screened go on to the rest of their fit (``fit(..., screened=...)``,
+the same fit as from the start, without the retries of a poor fit), so that a scan
+costs about ``SCREENS`` screens and ``FITS`` fits. Screens and fits are ranked alike
+(``ranked``): by inlier share, except that among the parts within ``MARGIN_INLIERS`` of
+the best share (a partial scan of a short straight lies as well on a long one) the most
+covered comes first. ``unknown`` where the best fit has fewer than ``min_inliers``;
+``ambiguous`` where the second of those alike is within ``MARGIN_COVERAGE`` of the
+first's coverage; else ``identified``. A library part's samples and signature are made
+once per process and mesh (``assembly.core.part.derived``).
+"""
+
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from assembly.core.limits import file_problem
+from assembly.core.part import derived, load_mesh
+from assembly.fitting.signature import HIGH, LOW, diameter, distance, radius_indices, signature
+from assembly.spec.checker import Checker, SpecError, read_toml, shown_path
+
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
+DIAMETER_ABOVE, DIAMETER_BELOW = 1.05, 0.6
+SCREENS, FITS = 5, 2
+SIGNATURE_SAMPLES = 4000
+MARGIN_INLIERS, MARGIN_COVERAGE = 0.02, 0.05
+
+
+def library_of(path):
+    """``[(name, mesh path)]`` of a library folder or manifest; ``SpecError`` otherwise."""
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(p for p in path.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
+        if not files:
+            raise SpecError(path, "library", "the folder holds no mesh files")
+        return [(p.stem, p) for p in files]
+    document = read_toml(path)
+    check = Checker(path)
+    check.keys(document, {"parts"}, "")
+    parts = document.get("parts")
+    if not isinstance(parts, list) or not parts:
+        check.fail("parts", "a library lists [[parts]] with name and mesh")
+    out = []
+    for k, entry in enumerate(parts):
+        check.table(entry, f"parts[{k}]")
+        check.keys(entry, {"name", "mesh"}, f"parts[{k}]")
+        if not isinstance(entry.get("name"), str) or not isinstance(entry.get("mesh"), str):
+            check.fail(f"parts[{k}]", "a library part has a name and a mesh file")
+        mesh = path.parent / entry["mesh"]
+        problem = file_problem(mesh)
+        if problem:
+            check.fail(f"parts[{k}].mesh", f"{problem}: {shown_path(entry['mesh'])}")
+        out.append((entry["name"], mesh))
+    return out
+
+
+class Described(NamedTuple):
+    """A surface as the first pass sees it: ``points (n, 3)``, their ``diameter`` and
+    their ``signature`` (``assembly.fitting.signature``) at ``radii`` indices."""
+
+    points: np.ndarray
+    diameter: float
+    signature: dict
+
+
+def described(points, low, high):
+    """``Described`` of points, its signature at radii from ``low`` to ``high`` of its
+    diameter."""
+    size = diameter(points)
+    if not size > 0:  # a scan of one point, many times over: no part it could be
+        return Described(points, 0.0, {})
+    return Described(points, size, signature(points, radius_indices(low * size, high * size)))
+
+
+def described_part(mesh):
+    """``Described`` of a library part: ``SIGNATURE_SAMPLES`` area-weighted samples, its
+    signature on the radii that are compared (``LOW`` to ``HIGH`` of its diameter)."""
+    points = mesh.sample(SIGNATURE_SAMPLES, seed=np.random.default_rng(0))
+    return described(points, LOW, HIGH)
+
+
+def described_scan(points):
+    """``Described`` of a scan's points ``(n, 3)``, on the radii of every part its size
+    admits."""
+    return described(points, LOW / DIAMETER_ABOVE, HIGH / DIAMETER_BELOW)
+
+
+def coverage(surface, world_from_part, points, distance):
+    """The share of a part's surface samples ``(s, 3)`` (part frame) that lie, at a
+    pose ``world_from_part (4, 4)``, within ``distance`` of the scan's ``points (n, 3)``:
+    a longer look-alike is covered less."""
+    from scipy.spatial import cKDTree
+
+    placed = surface @ world_from_part[:3, :3].T + world_from_part[:3, 3]
+    gaps, _ = cKDTree(points).query(placed, k=1)
+    return float(np.mean(gaps <= distance))
+
+
+def candidates(scan, parts, count=SCREENS):
+    """Indices of the ``count`` library parts to screen, nearest signature first: of
+    ``parts`` (``Described``), those whose diameter admits the ``scan``'s (``Described``)."""
+    admitted = [
+        k
+        for k, part in enumerate(parts)
+        if DIAMETER_BELOW * part.diameter <= scan.diameter <= DIAMETER_ABOVE * part.diameter
+    ]
+    gaps = [distance(scan.signature, parts[k].signature) for k in admitted]
+    return [admitted[k] for k in np.argsort(gaps, kind="stable")][:count]
+
+
+def ranked(entries):
+    """Entries (dicts with ``inliers`` and ``coverage``) best first, and the ones alike:
+    by inlier share, except that among those within ``MARGIN_INLIERS`` of the best share
+    (the parts the scan lies on alike) the most covered comes first."""
+    entries = sorted(entries, key=lambda c: (-c["inliers"], c.get("rms", 0.0)))
+    best_share = entries[0]["inliers"] if entries else 0.0
+    alike = [c for c in entries if best_share - c["inliers"] <= MARGIN_INLIERS]
+    alike.sort(key=lambda c: -c["coverage"])
+    return alike + [c for c in entries if c not in alike], alike
+
+
+def identify(scan, library, k=3, samples=2000, min_inliers=0.5, screens=SCREENS, fits=FITS):
+    """The ranked candidates of a scan (points ``(n, 3)``, or a mesh: ``samples`` of it)
+    against a library ``[(name, mesh path)]``: a report dict (``status``,
+    ``candidates`` with ``part``, ``inliers``, ``coverage``, ``rms``, ``pose`` (the
+    part's ``world_from_part`` in the scan's frame), ``status``; the counts of parts
+    pruned, screened and fitted)."""
+    from assembly.core.part import implicit_of
+    from assembly.fitting.fit import fit, screen
+
+    began = time.perf_counter()
+    points = scan
+    if not isinstance(scan, np.ndarray):
+        points = scan.sample(int(samples), seed=np.random.default_rng(0))
+    meshes = []
+    for _, path in library:
+        try:
+            meshes.append(load_mesh(path))
+        except ValueError as error:
+            raise SpecError(path, "mesh", str(error)) from None
+    parts = [derived(mesh, described_part) for mesh in meshes]
+    chosen = candidates(described_scan(points), parts, screens)
+    screened = []
+    for index in chosen:
+        mesh = meshes[index]
+        first = screen(points, mesh, implicit_of(mesh))
+        pose = np.linalg.inv(first.poses[0])
+        near = 2.0 * first.inlier_distance
+        screened.append(
+            {
+                "index": index,
+                "screen": first,
+                "inliers": first.inliers,
+                "coverage": coverage(parts[index].points, pose, points, near),
+            }
+        )
+    results = []
+    for entry in ranked(screened)[0][:fits]:
+        mesh = meshes[entry["index"]]
+        result = fit(
+            points, mesh, implicit=implicit_of(mesh), min_inliers=0.0, screened=entry["screen"]
+        )
+        pose = np.linalg.inv(result.world_from_part)
+        results.append(
+            {
+                "part": library[entry["index"]][0],
+                "inliers": result.inliers,
+                "coverage": coverage(
+                    parts[entry["index"]].points, pose, points, 2.0 * result.inlier_distance
+                ),
+                "rms": result.rms,
+                "pose": pose.tolist(),
+                "status": result.status,
+            }
+        )
+    results, alike = ranked(results)
+    status = "unknown"
+    if results and results[0]["inliers"] >= min_inliers:
+        status = "identified"
+        if len(alike) > 1 and alike[0]["coverage"] - alike[1]["coverage"] <= MARGIN_COVERAGE:
+            status = "ambiguous"
+    return {
+        "command": "identify",
+        "status": status,
+        "candidates": results[:k],
+        "library": len(library),
+        "screened": len(chosen),
+        "fitted": len(results),
+        "pruned": len(library) - len(chosen),
+        "seconds": time.perf_counter() - began,
+    }

@@ -1,0 +1,111 @@
+"""Scans from files: a triangle mesh, or a point cloud with or without normals.
+
+Point clouds are read from PLY (a file without faces, through trimesh), from text
+(``.xyz``, ``.txt``, ``.csv``: rows of ``x y z``, or of ``x y z nx ny nz``; ``.pts``: rows
+that begin with ``x y z``, after a first row holding the point count),
+from NumPy ``.npy`` (an ``(n, 3)`` or ``(n, 6)`` array) and from LAS (``laspy``; LAZ
+needs its ``lazrs`` backend too). Coordinates are in the file's own units.
+"""
+
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import trimesh
+
+from assembly.core.part import load_mesh
+
+TEXT = {".xyz", ".pts", ".txt", ".csv"}
+CLOUD_ONLY = TEXT | {".npy", ".las", ".laz"}
+
+
+class Cloud(NamedTuple):
+    """``points (n, 3)`` and ``normals (n, 3)`` or ``None``, in the file's frame."""
+
+    points: np.ndarray
+    normals: np.ndarray | None = None
+
+
+def load_surface(path):
+    """A ``trimesh.Trimesh`` where the file holds triangles, else a ``Cloud``.
+
+    Raises ValueError with the reason where the file holds neither, or where a
+    coordinate is not finite.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in CLOUD_ONLY:
+        loaded = trimesh.load(path, process=False)
+        if isinstance(loaded, trimesh.PointCloud):
+            cloud = Cloud(np.asarray(loaded.vertices, dtype=float), _ply_normals(loaded))
+        else:
+            return load_mesh(path)
+    elif suffix == ".npy":
+        cloud = _columns(np.load(path, allow_pickle=False))
+    elif suffix in (".las", ".laz"):
+        cloud = _las(path)
+    else:
+        cloud = _columns(_text_rows(path, normals=suffix != ".pts"))
+    if not np.isfinite(cloud.points).all():
+        raise ValueError("a coordinate is not a finite number")
+    if len(cloud.points) < 3:
+        raise ValueError(
+            f"a point cloud needs 3 points or more, the file holds {len(cloud.points)}"
+        )
+    spread = np.linalg.svd(cloud.points - cloud.points.mean(axis=0), compute_uv=False)
+    if not spread[1] > 1e-9 * spread[0]:
+        raise ValueError("the points lie in one place or on one line")
+    return cloud
+
+
+def _columns(array):
+    """A ``Cloud`` of an ``(n, 3)`` or ``(n, 6)`` array; the last three columns are
+    normals only where every row of them is of unit length (else colours, say)."""
+    array = np.asarray(array, dtype=float)
+    if array.ndim != 2 or array.shape[1] not in (3, 6):
+        raise ValueError(f"expected rows of 3 or 6 numbers (x y z [nx ny nz]), got {array.shape}")
+    normals = array[:, 3:6] if array.shape[1] == 6 else None
+    if normals is not None and not np.allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-3):
+        normals = None
+    return Cloud(array[:, :3], normals)
+
+
+def _text_rows(path, normals):
+    """Rows of numbers of a text file: 6 columns where ``normals`` and every row has 6,
+    else the first 3; comment lines (``#``, ``//``) and a first row of one number (a
+    count) are skipped."""
+    text = path.read_text().replace(",", " ")
+    lines = [line for line in text.splitlines() if line.strip()]
+    lines = [line for line in lines if not line.lstrip().startswith(("#", "//"))]
+    if len(lines) > 1 and len(lines[0].split()) == 1:
+        lines = lines[1:]
+    widths = {len(line.split()) for line in lines[:1000]} or {3}
+    if min(widths) < 3:
+        raise ValueError("a row holds fewer than 3 numbers")
+    width = 6 if normals and widths == {6} else 3
+    try:
+        return np.loadtxt(lines, usecols=range(width), ndmin=2)
+    except ValueError:
+        raise ValueError("a row holds something other than numbers, or too few") from None
+
+
+def _ply_normals(cloud):
+    """The ``nx, ny, nz`` vertex properties of a PLY point cloud, or ``None``: trimesh
+    keeps a binary file's vertices as a structured array, an ASCII file's as a dict."""
+    raw = cloud.metadata.get("_ply_raw", {}).get("vertex", {}).get("data")
+    if raw is None:
+        return None
+    names = set(raw) if isinstance(raw, dict) else set(raw.dtype.names or ())
+    if not {"nx", "ny", "nz"} <= names:
+        return None
+    return np.column_stack([np.ravel(raw[k]) for k in ("nx", "ny", "nz")]).astype(float)
+
+
+def _las(path):
+    import laspy
+
+    try:
+        data = laspy.read(path)
+    except Exception as error:  # laspy raises its own kinds for a bad or compressed file
+        raise ValueError(f"cannot read: {error}") from None
+    return Cloud(np.column_stack([data.x, data.y, data.z]).astype(float))

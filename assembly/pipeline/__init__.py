@@ -1,0 +1,1 @@
+"""The application layer: each command headless, returning typed outcomes."""

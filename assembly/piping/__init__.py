@@ -1,0 +1,1 @@
+"""Pipe work: the catalogue, generated pipes and elbows, rounding, cut lists, PCF, ports."""

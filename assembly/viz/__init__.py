@@ -1,0 +1,1 @@
+"""Pictures of assemblies, fits and flights (pyvista, off-screen where there is no display)."""

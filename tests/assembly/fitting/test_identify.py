@@ -1,0 +1,106 @@
+"""`assemble identify`: a scan against a library of parts, pruned by size, ranked by fit."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+import trimesh
+
+from assembly.core.part import load_mesh
+from assembly.fitting.identify import candidates, described, described_part, described_scan
+from assembly.fitting.signature import HIGH, LOW, distance
+from tests.helpers import MESHES, assemble
+
+FITTINGS = ["pipe_straight_100", "pipe_straight_250", "pipe_straight_500", "elbow_90", "cap"]
+
+
+def library(folder, stems=FITTINGS):
+    folder.mkdir()
+    for stem in stems:
+        shutil.copy(MESHES / f"{stem}.stl", folder / f"{stem}.stl")
+    return folder
+
+
+def scan_of(stem, path, seed=0, cut=0.3, noise=0.2):
+    """A partial noisy scan: a part's surface with a slab of ``cut`` of it cut away,
+    turned and moved."""
+    mesh = load_mesh(MESHES / f"{stem}.stl")
+    rng = np.random.default_rng(seed)
+    points, _ = trimesh.sample.sample_surface(mesh, 5000, seed=seed)
+    axis = rng.normal(size=3)
+    heights = points @ (axis / np.linalg.norm(axis))
+    points = points[heights > np.quantile(heights, cut)]
+    turn = trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3]
+    points = points @ turn.T + rng.normal(scale=100.0, size=3)
+    np.save(path, points + rng.normal(scale=noise, size=points.shape))
+    return path
+
+
+def identified(tmp_path, scan, folder):
+    status, out, err = assemble("identify", scan, folder, "-o", tmp_path / "out", "-k", "3")
+    return status, out + err, json.loads((tmp_path / "out" / "report.json").read_text())
+
+
+@pytest.mark.parametrize("stem", ["pipe_straight_250", "elbow_90"])
+def test_a_partial_noisy_scan_is_its_part_and_not_a_look_alike(tmp_path, stem):
+    folder = library(tmp_path / "library")
+    status, output, report = identified(tmp_path, scan_of(stem, tmp_path / "scan.npy"), folder)
+    assert status == 0 and report["status"] == "identified", output
+    assert report["candidates"][0]["part"] == stem
+    assert report["fitted"] <= 2 and report["screened"] <= 5 and report["pruned"] >= 0
+    pose = np.asarray(report["candidates"][0]["pose"])
+    assert np.allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-6)
+
+
+def test_a_scan_of_nothing_in_the_library_is_unknown(tmp_path):
+    folder = library(tmp_path / "library")
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=40.0)
+    points, _ = trimesh.sample.sample_surface(ball, 3000, seed=1)
+    np.save(tmp_path / "ball.npy", points)
+    status, output, report = identified(tmp_path, tmp_path / "ball.npy", folder)
+    assert status == 1 and report["status"] == "unknown", output
+
+
+def test_two_copies_of_one_part_are_ambiguous(tmp_path):
+    folder = library(tmp_path / "library", ["pipe_straight_250", "elbow_90"])
+    shutil.copy(folder / "elbow_90.stl", folder / "elbow_90_copy.stl")
+    status, output, report = identified(tmp_path, scan_of("elbow_90", tmp_path / "s.npy"), folder)
+    assert status == 1 and report["status"] == "ambiguous", output
+    assert {c["part"] for c in report["candidates"][:2]} == {"elbow_90", "elbow_90_copy"}
+
+
+def test_the_first_pass_admits_by_diameter_and_orders_by_signature(tmp_path):
+    pipe = load_mesh(MESHES / "pipe_straight_250.stl")
+    variants = []
+    for scale in ([1.0, 1.0, 1.15], 1.1, [1.0, 1.0, 2.5], 1.25):  # the pipe's axis is z
+        variants.append(pipe.copy())
+        variants[-1].apply_scale(scale)
+    parts = [described_part(mesh) for mesh in [pipe, *variants]]
+    scan = described_scan(np.load(scan_of("pipe_straight_250", tmp_path / "scan.npy")))
+    # the pipe 2.5 times as long is more than the scan could span; a larger radius
+    # shows in the signature, a longer pipe does not
+    assert candidates(scan, parts) == [0, 1, 2, 4]
+    tiny = described_scan(np.random.default_rng(0).normal(size=(500, 3)))
+    assert candidates(tiny, parts) == []
+    assert candidates(described_scan(np.ones((50, 3))), parts) == []
+
+
+def test_a_signature_does_not_turn_with_the_surface():
+    points = load_mesh(MESHES / "elbow_90.stl").sample(3000, seed=np.random.default_rng(0))
+    turn = trimesh.transformations.random_rotation_matrix(np.random.default_rng(1).random(3))
+    moved = points @ turn[:3, :3].T + 1000.0
+    a, b = described_part_points(points), described_part_points(moved)
+    assert a.diameter == pytest.approx(b.diameter, rel=0.05)
+    assert distance(a.signature, b.signature) < 0.05
+
+
+def described_part_points(points):
+    return described(points, LOW, HIGH)
+
+
+def test_a_bad_library_gives_one_line(tmp_path):
+    (tmp_path / "empty").mkdir()
+    np.save(tmp_path / "scan.npy", np.random.default_rng(0).normal(size=(100, 3)))
+    status, _, err = assemble("identify", tmp_path / "scan.npy", tmp_path / "empty")
+    assert status == 2 and err.count("\n") == 1 and "holds no mesh files" in err

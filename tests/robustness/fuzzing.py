@@ -1,0 +1,152 @@
+"""Hostile specs for ``assemble``: mutations of the shipped ones, and the property every
+run must keep (``outcome``). Used by ``test_fuzz.py`` (a few derandomized examples) and
+``scripts/fuzz.py`` (many, each in a subprocess with a time limit)."""
+
+import copy
+import io
+import json
+from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
+
+import numpy as np
+import rtoml
+from hypothesis import strategies as st
+
+from tests.helpers import CHAIN, MESHES
+
+
+def sources():
+    """``{command: document}``: the three-piece chain of the CLI tests (its meshes by
+    absolute path) for ``run``, the README's flight around a sphere for ``spacetime``."""
+    chain = CHAIN.format(
+        pipe=MESHES / "pipe_straight_250.stl",
+        elbow=MESHES / "elbow_90.stl",
+        short=MESHES / "pipe_straight_100.stl",
+    )
+    return {"run": rtoml.loads(chain), "spacetime": rtoml.load(MESHES / "flight_obstacles.toml")}
+
+
+HOSTILE = st.sampled_from(
+    [
+        float("nan"),
+        float("inf"),
+        -float("inf"),
+        1e300,
+        -1e300,
+        1e-300,
+        0,
+        -1,
+        2**63 - 1,
+        10_000_000,
+        True,
+        "",
+        "x" * 300,
+        "nowhere.stl",
+        "a\x00b",
+        [],
+        [1, 2],
+        ["mate"],
+        {},
+        {"a": 1},
+        [[[[[[[[[[[]]]]]]]]]]],
+        [float("nan")] * 3,
+        [1e300, 0.0, 0.0],
+    ]
+)
+
+
+def places(document, prefix=()):
+    """Every path (tuple of keys and indices) to a value in a parsed document."""
+    out = []
+    items = document.items() if isinstance(document, dict) else enumerate(document)
+    for key, value in items:
+        out.append((*prefix, key))
+        if isinstance(value, (dict, list)):
+            out += places(value, (*prefix, key))
+    return out
+
+
+def _at(document, path):
+    for key in path[:-1]:
+        document = document[key]
+    return document, path[-1]
+
+
+@st.composite
+def mutated(draw, document):
+    """A copy of a parsed spec with one to three mutations: a value made hostile, a key
+    dropped, an entry repeated up to 500 times, a key added."""
+    document = copy.deepcopy(document)
+    for _ in range(draw(st.integers(1, 3))):
+        found = places(document)
+        if not found:
+            break
+        path = draw(st.sampled_from(found))
+        holder, key = _at(document, path)
+        kind = draw(st.sampled_from(["value", "drop", "repeat", "add"]))
+        if kind == "value":
+            holder[key] = copy.deepcopy(draw(HOSTILE))
+        elif kind == "drop":
+            del holder[key]
+        elif kind == "repeat" and isinstance(holder, list):
+            holder.extend(copy.deepcopy([holder[key]]) * draw(st.integers(1, 500)))
+        elif isinstance(holder, dict):
+            holder[draw(st.sampled_from(["extra", "samples", "max_seconds", "type"]))] = (
+                copy.deepcopy(draw(HOSTILE))
+            )
+    return document
+
+
+def written(document, folder):
+    """The document as ``spec.toml`` in ``folder``; ``None`` where TOML cannot hold it
+    (a NUL byte in a key, say)."""
+    try:
+        text = rtoml.dumps(document)
+    except Exception:  # noqa: BLE001 - rtoml refuses some hostile values: nothing to test
+        return None
+    path = Path(folder) / "spec.toml"
+    path.write_text(text)
+    return path
+
+
+def strict_json(text):
+    """JSON text parsed, where it is standard JSON (no NaN or Infinity)."""
+
+    def refuse(name):
+        raise ValueError(f"not standard JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def outcome(status, err, out_folder):
+    """The kind of a run's outcome, or an ``AssertionError`` naming what broke the
+    property: exit 2 with one ``error:`` line and nothing written, or exit 0 or 1 with
+    outputs that parse and rigid poses."""
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err, err
+    assert status in (0, 1, 2), f"exit status {status}: {err}"
+    if status == 2:
+        assert len(lines) == 1 and lines[0].startswith("error: "), err
+        assert not any(Path(out_folder).glob("*")), "a refused input wrote files"
+        return "refused"
+    assert not any(line.startswith("error") for line in lines), err
+    for name in ("report.json", "poses.json"):
+        if (Path(out_folder) / name).is_file():
+            found = strict_json((Path(out_folder) / name).read_text())
+            if name == "poses.json":
+                for pose in found.values():
+                    matrix = np.asarray(pose, dtype=float)
+                    rotation = matrix[:3, :3]
+                    assert np.isfinite(matrix).all(), "a pose is not finite"
+                    assert np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6), "not rigid"
+    return "solved" if status == 0 else "not solved"
+
+
+def run_in_process(argv):
+    """``(exit status, stderr)`` of ``assembly.cli.app.main(argv)`` in this process."""
+    from assembly.cli import app as cli
+
+    errors = io.StringIO()
+    with redirect_stdout(io.StringIO()), redirect_stderr(errors):
+        status = cli.main([str(a) for a in argv])
+    return status, errors.getvalue()
