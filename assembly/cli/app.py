@@ -18,6 +18,7 @@ import numpy as np
 
 from assembly.core.analysis import diagnose
 from assembly.core.elimination import NotFactored, unconnected
+from assembly.core.errors import InputError, shown_path
 from assembly.core.interrupts import watch_interrupts
 from assembly.core.limits import (
     MAX_ITERATIONS,
@@ -47,8 +48,7 @@ from assembly.piping.pcf import pcf_text
 from assembly.piping.rounding import solve_rounded, solved_parts
 from assembly.solvers import get_solver, method_names, time_limit
 from assembly.solvers.nlopt_adapter import NloptSolver
-from assembly.spec import SpecError, build_problem, load_spec
-from assembly.spec.checker import shown_path
+from assembly.spec import build_problem, load_spec
 from assembly.spec.snap import TWIST_STEP_DEG, snap_mates, unmatched_ports
 from assembly.viz.pictures import VIEWS
 
@@ -64,7 +64,7 @@ def _method(spec, override):
     try:
         return name, get_solver(name), where
     except ValueError as error:
-        raise SpecError(spec.path, where, str(error)) from None
+        raise InputError(spec.path, where, str(error)) from None
 
 
 def _check_hard(spec, problem, solver, name, where):
@@ -79,7 +79,7 @@ def _check_hard(spec, problem, solver, name, where):
                 f"method {name!r} cannot take hard constraints; use 'sqp' or nlopt:LD_SLSQP"
             )
     except ValueError as error:
-        raise SpecError(spec.path, f"{hard[0].where}.hard", str(error)) from None
+        raise InputError(spec.path, f"{hard[0].where}.hard", str(error)) from None
 
 
 class Stages:
@@ -98,13 +98,13 @@ class Stages:
 
 
 def prepare(spec_path, method=None, snap=None, stages=None):
-    """Load, snap and build; every failure is a SpecError."""
+    """Load, snap and build; every failure is a InputError."""
     stages = stages or Stages()
     with stages(f"read {spec_path}"):
         spec = load_spec(spec_path)
     name, solver, where = _method(spec, method)
     if snap is not None and not (math.isfinite(snap) and 0 <= snap <= MAX_MAGNITUDE):
-        raise SpecError(spec_path, "--snap", f"expected a distance of 0 or more, got {snap}")
+        raise InputError(spec_path, "--snap", f"expected a distance of 0 or more, got {snap}")
     distance = snap if snap is not None else spec.solver.get("snap", 0.0)
     step = spec.solver.get("snap_twist", TWIST_STEP_DEG)
     for entry, place in snap_mates(spec, distance, step) if distance > 0 else []:
@@ -154,14 +154,14 @@ def rendering(path, stream=sys.stderr):
 
 
 def output_folder(path):
-    """The output folder, made and cleared of an earlier run's files; a SpecError where
+    """The output folder, made and cleared of an earlier run's files; a InputError where
     it cannot be."""
     try:
         return fresh_folder(path)
     except FolderBusy:
-        raise SpecError(path, "-o", "another run is writing into this folder") from None
+        raise InputError(path, "-o", "another run is writing into this folder") from None
     except OSError as error:
-        raise SpecError(path, "-o", error.strerror or str(error)) from None
+        raise InputError(path, "-o", error.strerror or str(error)) from None
 
 
 def constraint_report(spec, placement, residuals, limit):
@@ -437,11 +437,11 @@ def captions(report):
 
 
 def checked_seconds(path, seconds):
-    """``seconds`` as a float; ``SpecError`` on ``path`` unless positive and finite."""
+    """``seconds`` as a float; ``InputError`` on ``path`` unless positive and finite."""
     if seconds is None:
         return None
     if not (math.isfinite(seconds) and 0 < seconds <= MAX_MAGNITUDE):
-        raise SpecError(path, "--max-seconds", f"expected a positive number, got {seconds}")
+        raise InputError(path, "--max-seconds", f"expected a positive number, got {seconds}")
     return float(seconds)
 
 
@@ -576,17 +576,17 @@ def command_view(args):
     folder = Path(args.folder)
     report_file = folder / "report.json"
     if not report_file.is_file():
-        raise SpecError(
+        raise InputError(
             folder, "report.json", "not found; run `assemble run`, `fit` or `spacetime`"
         )
     try:
         report = json.loads(report_file.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise SpecError(report_file, "report.json", f"not JSON: {error}") from None
+        raise InputError(report_file, "report.json", f"not JSON: {error}") from None
     command = report.get("command", "run") if isinstance(report, dict) else None
     show = {"run": _view_run, "fit": _view_fit, "spacetime": _view_spacetime}.get(command)
     if show is None:
-        raise SpecError(
+        raise InputError(
             report_file, "command", f"{command!r} is not an output of run, fit or spacetime"
         )
     shown = show(folder, report, args)
@@ -597,12 +597,12 @@ def command_view(args):
 
 def _needed(folder, name):
     if not (folder / name).is_file():
-        raise SpecError(folder, name, "not found; the folder holds no complete run")
+        raise InputError(folder, name, "not found; the folder holds no complete run")
     return folder / name
 
 
 def _poses_file(folder):
-    """``{part: (4, 4)}`` of a folder's ``poses.json``; a SpecError where it is not JSON
+    """``{part: (4, 4)}`` of a folder's ``poses.json``; a InputError where it is not JSON
     or a pose is not a rigid transform of finite numbers."""
     from assembly.core.poses import check_rigid
 
@@ -611,14 +611,14 @@ def _poses_file(folder):
         found = json.loads(path.read_text())
         poses = {str(name): np.asarray(pose, dtype=float) for name, pose in found.items()}
     except (ValueError, TypeError, AttributeError, UnicodeDecodeError) as error:
-        raise SpecError(path, "poses", f"not a table of 4x4 poses: {error}") from None
+        raise InputError(path, "poses", f"not a table of 4x4 poses: {error}") from None
     for name, pose in poses.items():
         try:
             if pose.shape != (4, 4) or not np.isfinite(pose).all():
                 raise ValueError("not a 4x4 matrix of finite numbers")
             check_rigid(pose)
         except ValueError as error:
-            raise SpecError(path, name, str(error)) from None
+            raise InputError(path, name, str(error)) from None
     return poses
 
 
@@ -632,7 +632,7 @@ def _view_run(folder, report, args):
     try:
         scene = trimesh.load(_needed(folder, "assembly.glb"), force="scene")
     except Exception as error:  # trimesh raises many kinds on a damaged file
-        raise SpecError(folder / "assembly.glb", "scene", f"cannot read: {error}") from None
+        raise InputError(folder / "assembly.glb", "scene", f"cannot read: {error}") from None
     parts = [
         Part(name, scene.geometry[scene.graph[name][1]])
         for name in poses
@@ -660,33 +660,33 @@ def _view_spacetime(folder, report, args):
     from assembly.viz import pictures as viz
 
     if not isinstance(report.get("spec"), str):
-        raise SpecError(folder / "report.json", "spec", "names no spacetime spec")
+        raise InputError(folder / "report.json", "spec", "names no spacetime spec")
     problem = load_spacetime(report["spec"])
     try:
         table = np.loadtxt(_needed(folder, "trajectory.csv"), delimiter=",", skiprows=1, ndmin=2)
     except ValueError as error:
-        raise SpecError(folder / "trajectory.csv", "rows", f"not a trajectory: {error}") from None
+        raise InputError(folder / "trajectory.csv", "rows", f"not a trajectory: {error}") from None
     if table.shape[1] != 7 or len(table) != problem.samples:
-        raise SpecError(folder / "trajectory.csv", "rows", "not the trajectory of its spec")
+        raise InputError(folder / "trajectory.csv", "rows", "not the trajectory of its spec")
     return viz.view_trajectory(problem, table[:, 1:4], table[:, 4:7], folder / "view.png")
 
 
 def _surface_file(path):
-    """A mesh, or the ``Cloud`` of a point-cloud file; a SpecError where it is neither."""
+    """A mesh, or the ``Cloud`` of a point-cloud file; a InputError where it is neither."""
     from assembly.fitting.scans import load_surface
 
     problem = file_problem(path)
     if problem:
-        raise SpecError(path, "mesh", problem)
+        raise InputError(path, "mesh", problem)
     try:
         return load_surface(path)
     except Exception as error:  # trimesh and numpy raise many kinds on a corrupt file
-        raise SpecError(path, "mesh", f"cannot read: {error}") from None
+        raise InputError(path, "mesh", f"cannot read: {error}") from None
 
 
 def fit_surfaces(part_path, target_path):
     """``(part, target, the target's implicit)`` of two files: meshes, or the ``(n, 3)``
-    points of a point cloud; a SpecError naming the file where one cannot serve."""
+    points of a point cloud; a InputError naming the file where one cannot serve."""
     from assembly.fitting.scans import Cloud
     from energies.implicit import MeshImplicit, PointsImplicit
 
@@ -697,21 +697,23 @@ def fit_surfaces(part_path, target_path):
         else:
             implicit = MeshImplicit(target)
     except ValueError as error:
-        raise SpecError(target_path, "mesh", str(error)) from None
+        raise InputError(target_path, "mesh", str(error)) from None
     moving = part.points if isinstance(part, Cloud) else part
     fixed = target.points if isinstance(target, Cloud) else target
     return moving, fixed, implicit
 
 
 def _check_samples(path, samples, points):
-    """``SpecError`` unless ``--samples`` lies in ``MIN_SAMPLES..MAX_SAMPLES`` and a
+    """``InputError`` unless ``--samples`` lies in ``MIN_SAMPLES..MAX_SAMPLES`` and a
     scan given as ``points (n, 3)`` has at least ``MIN_SAMPLES`` of them."""
     if not MIN_SAMPLES <= samples <= MAX_SAMPLES:
-        raise SpecError(
+        raise InputError(
             path, "--samples", f"expected {MIN_SAMPLES} to {MAX_SAMPLES:,}, got {samples}"
         )
     if isinstance(points, np.ndarray) and len(points) < MIN_SAMPLES:
-        raise SpecError(path, "points", f"{len(points)} points; a fit needs at least {MIN_SAMPLES}")
+        raise InputError(
+            path, "points", f"{len(points)} points; a fit needs at least {MIN_SAMPLES}"
+        )
 
 
 def command_fit(args):
@@ -721,20 +723,22 @@ def command_fit(args):
     try:
         get_solver(args.method)
     except ValueError as error:
-        raise SpecError(args.part, "--method", str(error)) from None
+        raise InputError(args.part, "--method", str(error)) from None
     _check_samples(args.part, args.samples, moving)
     if args.inlier_distance is not None and not 0 < args.inlier_distance < np.inf:
-        raise SpecError(
+        raise InputError(
             args.part,
             "--inlier-distance",
             f"expected a positive length, got {args.inlier_distance}",
         )
     if args.min_inliers is not None and not 0 <= args.min_inliers <= 1:
-        raise SpecError(
+        raise InputError(
             args.part, "--min-inliers", f"expected a share from 0 to 1, got {args.min_inliers}"
         )
     if not 0 <= args.trim < 0.5:
-        raise SpecError(args.part, "--trim", f"expected a fraction below one half, got {args.trim}")
+        raise InputError(
+            args.part, "--trim", f"expected a fraction below one half, got {args.trim}"
+        )
     min_inliers = MIN_INLIERS if args.min_inliers is None else args.min_inliers
     loss = None if args.loss == "none" else args.loss
     try:
@@ -751,7 +755,7 @@ def command_fit(args):
             max_seconds=checked_seconds(args.part, args.max_seconds),
         )
     except ValueError as error:
-        raise SpecError(args.part, "fit", str(error)) from None
+        raise InputError(args.part, "fit", str(error)) from None
     stem = Path(args.part).stem
     report = {
         "command": "fit",
@@ -850,7 +854,7 @@ def command_spacetime(args):
 
     problem = load_spacetime(args.spec)
     if not 0 < args.max_iterations <= MAX_ITERATIONS:
-        raise SpecError(
+        raise InputError(
             args.spec,
             "--max-iterations",
             f"expected 1 to {MAX_ITERATIONS}, got {args.max_iterations}",
@@ -921,9 +925,9 @@ def command_motion(args):
     from assembly.viz import pictures as viz
 
     if not args.explode > 0:
-        raise SpecError(args.spec, "--explode", f"expected a positive number, got {args.explode}")
+        raise InputError(args.spec, "--explode", f"expected a positive number, got {args.explode}")
     if args.floor is not None and not np.isfinite(args.floor):
-        raise SpecError(args.spec, "--floor", f"expected a finite height, got {args.floor}")
+        raise InputError(args.spec, "--floor", f"expected a finite height, got {args.floor}")
     stages = Stages()
     began = time.perf_counter()
     if args.spec.is_dir():
@@ -971,7 +975,7 @@ def command_identify(args):
     from assembly.fitting.scans import Cloud
 
     if not args.k > 0:
-        raise SpecError(args.scan, "-k", f"expected a positive number, got {args.k}")
+        raise InputError(args.scan, "-k", f"expected a positive number, got {args.k}")
     scan = _surface_file(args.scan)
     _check_samples(args.scan, args.samples, scan.points if isinstance(scan, Cloud) else None)
     library = library_of(args.library)
@@ -1003,7 +1007,7 @@ def command_batch(args):
     from assembly.pipeline.batch import read_manifest, recorded_records, run_batch
 
     if args.workers is not None and not args.workers > 0:
-        raise SpecError(
+        raise InputError(
             args.manifest, "--workers", f"expected a positive number, got {args.workers}"
         )
     jobs = read_manifest(args.manifest)
@@ -1043,10 +1047,10 @@ def _solved_folder(folder, from_layout):
     from assembly.core.part import Part
 
     if from_layout:
-        raise SpecError(folder, "--from-layout", "a run's folder holds no layout; give the spec")
+        raise InputError(folder, "--from-layout", "a run's folder holds no layout; give the spec")
     report = json.loads(_needed(folder, "report.json").read_text())
     if report.get("command") != "run" or "fixed" not in report:
-        raise SpecError(folder, "report.json", "not the report of a run")
+        raise InputError(folder, "report.json", "not the report of a run")
     poses = json.loads(_needed(folder, "poses.json").read_text())
     scene = trimesh.load(_needed(folder, "assembly.glb"), force="scene")
     parts = [Part(name, scene.geometry[scene.graph[name][1]]) for name in poses]
@@ -1248,7 +1252,7 @@ INPUTS = ("spec", "part", "target", "scan", "library", "manifest")
 
 
 def check_output(args):
-    """A SpecError, before any work, where ``args.output`` cannot be an output folder:
+    """A InputError, before any work, where ``args.output`` cannot be an output folder:
     an empty name (``-o .`` says the current folder), a NUL byte, a name too long, or a
     folder whose writing would overwrite or clear an input (a file of ``WRITTEN``'s
     names in it, or, for ``motion OUT``, the run folder it reads)."""
@@ -1256,10 +1260,10 @@ def check_output(args):
     if output is None:
         return
     if not str(output):
-        raise SpecError("-o", "-o", "an empty folder name; give -o . for the current folder")
+        raise InputError("-o", "-o", "an empty folder name; give -o . for the current folder")
     problem = file_problem(output)
     if problem in ("the path holds a NUL byte", "the file name is too long"):
-        raise SpecError(output, "-o", problem)
+        raise InputError(output, "-o", problem)
     try:
         out = Path(output).resolve()
         for name in INPUTS:
@@ -1269,7 +1273,7 @@ def check_output(args):
             found = Path(given).resolve()
             run_folder = name == "spec" and found == out  # ``motion OUT``: its run's outputs
             if run_folder or (found.parent == out and found.name in WRITTEN):
-                raise SpecError(given, "-o", f"writing into {output} would overwrite this input")
+                raise InputError(given, "-o", f"writing into {output} would overwrite this input")
     except (OSError, RuntimeError, ValueError):  # a path that cannot be resolved: its command says
         return
 
@@ -1288,7 +1292,7 @@ def main(argv=None):
                 raise KeyboardInterrupt
             check_output(args)
             return COMMANDS[args.command](args)
-    except SpecError as error:
+    except InputError as error:
         if args.debug:
             raise
         print(f"error: {error}", file=sys.stderr)

@@ -4,11 +4,12 @@ from pathlib import Path
 
 import numpy as np
 
+from assembly.core.errors import shown_path
 from assembly.core.limits import MAX_TIME_SAMPLES, file_problem
 from assembly.core.part import load_mesh
 from assembly.dynamics.particle import Particle
 from assembly.spec import Checker, read_toml, suggestion
-from assembly.spec.checker import show, shown_path
+from assembly.spec.checker import show
 from energies.implicit import MeshImplicit
 
 CONSTRAINT_KEYS = {
@@ -28,7 +29,7 @@ REQUIRED = {
 
 
 def load_spacetime(path):
-    """A checked ``Particle`` problem from a spec file; ``SpecError`` on bad input."""
+    """A checked ``Particle`` problem from a spec file; ``InputError`` on bad input."""
     path = Path(path)
     document = read_toml(path)
     check = Checker(path)

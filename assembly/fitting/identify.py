@@ -32,10 +32,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from assembly.core.errors import InputError, shown_path
 from assembly.core.limits import file_problem
 from assembly.core.part import derived, load_mesh
 from assembly.fitting.signature import HIGH, LOW, diameter, distance, radius_indices, signature
-from assembly.spec.checker import Checker, SpecError, read_toml, shown_path
+from assembly.spec.checker import Checker, read_toml
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
 DIAMETER_ABOVE, DIAMETER_BELOW = 1.05, 0.6
@@ -45,12 +46,12 @@ MARGIN_INLIERS, MARGIN_COVERAGE = 0.02, 0.05
 
 
 def library_of(path):
-    """``[(name, mesh path)]`` of a library folder or manifest; ``SpecError`` otherwise."""
+    """``[(name, mesh path)]`` of a library folder or manifest; ``InputError`` otherwise."""
     path = Path(path)
     if path.is_dir():
         files = sorted(p for p in path.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
         if not files:
-            raise SpecError(path, "library", "the folder holds no mesh files")
+            raise InputError(path, "library", "the folder holds no mesh files")
         return [(p.stem, p) for p in files]
     document = read_toml(path)
     check = Checker(path)
@@ -155,7 +156,7 @@ def identify(scan, library, k=3, samples=2000, min_inliers=0.5, screens=SCREENS,
         try:
             meshes.append(load_mesh(path))
         except ValueError as error:
-            raise SpecError(path, "mesh", str(error)) from None
+            raise InputError(path, "mesh", str(error)) from None
     parts = [derived(mesh, described_part) for mesh in meshes]
     chosen = candidates(described_scan(points), parts, screens)
     screened = []

@@ -23,15 +23,16 @@ import sys
 import time
 from pathlib import Path
 
+from assembly.core.errors import InputError
 from assembly.io.outputs import FolderBusy, lock_folder
-from assembly.spec.checker import Checker, SpecError, read_toml, show
+from assembly.spec.checker import Checker, read_toml, show
 
 COMMANDS = ("run", "fit", "spacetime", "motion", "identify")
 FIGURES = ("energy", "iterations", "rms", "inliers", "objective", "dof_total", "fitted")
 
 
 def read_manifest(path):
-    """The jobs of a manifest: ``[{"name", "command", "args"}]``; ``SpecError`` otherwise."""
+    """The jobs of a manifest: ``[{"name", "command", "args"}]``; ``InputError`` otherwise."""
     path = Path(path)
     document = read_toml(path)
     check = Checker(path)
@@ -193,9 +194,9 @@ def run_batch(manifest, out, scheduler=None, workers=None):
         out.mkdir(parents=True, exist_ok=True)
         lock_folder(out)
     except FolderBusy:
-        raise SpecError(out, "-o", "another batch is writing into this folder") from None
+        raise InputError(out, "-o", "another batch is writing into this folder") from None
     except OSError as error:
-        raise SpecError(out, "-o", error.strerror or str(error)) from None
+        raise InputError(out, "-o", error.strerror or str(error)) from None
     results = out / "results.jsonl"
     done = recorded(results)
     pending = [job for job in jobs if job["name"] not in done]

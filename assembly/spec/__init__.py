@@ -2,8 +2,9 @@
 building the problem (``building``), with the error type and checks they share
 (``checker``)."""
 
+from assembly.core.errors import InputError
 from assembly.spec.building import Placement, build_problem
-from assembly.spec.checker import Checker, SpecError, read_toml, suggestion
+from assembly.spec.checker import Checker, read_toml, suggestion
 from assembly.spec.reading import Constraint, Spec, load_spec
 
 __all__ = [
@@ -11,7 +12,7 @@ __all__ = [
     "Constraint",
     "Placement",
     "Spec",
-    "SpecError",
+    "InputError",
     "build_problem",
     "load_spec",
     "read_toml",

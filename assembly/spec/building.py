@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from assembly.core.errors import InputError
 from assembly.core.problem import Problem
-from assembly.spec.checker import SpecError
 from assembly.spec.reading import WORLD
 from energies.registry import ENERGIES
 
@@ -159,5 +159,5 @@ def _starts(energy, group, spec):
         try:
             starts.append(energy.start(c.values, np.linalg.inv(pose_a) @ pose_b, *bounds))
         except ValueError as error:
-            raise SpecError(spec.path, c.where, str(error)) from None
+            raise InputError(spec.path, c.where, str(error)) from None
     return starts

@@ -9,23 +9,8 @@ from pathlib import Path
 import numpy as np
 import rtoml
 
+from assembly.core.errors import InputError
 from assembly.core.limits import MAX_MAGNITUDE, MAX_NESTING, MAX_SPEC_BYTES, file_problem
-
-
-class SpecError(Exception):
-    """A bad input: ``file: where: what``."""
-
-    def __init__(self, file, where, what):
-        file = shown_path(file)
-        super().__init__(f"{file}: {where}: {what}")
-        self.file, self.where, self.what = file, where, what
-
-
-def shown_path(path):
-    """A path as an error line shows it: a NUL byte as ``\\0``, a name of more than 120
-    characters cut in its middle."""
-    text = str(path).replace("\x00", "\\0")
-    return text if len(text) <= 120 else f"{text[:60]}...{text[-40:]}"
 
 
 def suggestion(word, choices):
@@ -45,7 +30,7 @@ class Checker:
         self.path = path
 
     def fail(self, where, what):
-        raise SpecError(self.path, where, what)
+        raise InputError(self.path, where, what)
 
     def number(self, value, where, positive=False, integer=False, limit=MAX_MAGNITUDE):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -102,7 +87,7 @@ def nesting(value, depth=0):
 
 
 def read_toml(path):
-    """The TOML document of a file; a SpecError with its line when it does not parse.
+    """The TOML document of a file; a InputError with its line when it does not parse.
 
     rtoml (compiled) reads it, ten times faster than ``tomllib`` on large specs; a file
     it refuses is read again by ``tomllib`` for the message. A document nested deeper
@@ -111,22 +96,22 @@ def read_toml(path):
     path = Path(path)
     problem = file_problem(path, MAX_SPEC_BYTES)
     if problem:
-        raise SpecError(path, "file", problem)
+        raise InputError(path, "file", problem)
     try:
         text = path.read_bytes().decode("utf-8")
     except (OSError, UnicodeDecodeError) as error:
-        raise SpecError(path, "file", f"cannot read: {error}") from None
+        raise InputError(path, "file", f"cannot read: {error}") from None
     try:
         document = rtoml.loads(text)
     except rtoml.TomlParsingError:
         document = None
     except RecursionError:
-        raise SpecError(path, "file", f"nested deeper than {MAX_NESTING}") from None
+        raise InputError(path, "file", f"nested deeper than {MAX_NESTING}") from None
     if document is None:
         try:
             document = tomllib.loads(text)
         except RecursionError:
-            raise SpecError(path, "file", f"nested deeper than {MAX_NESTING}") from None
+            raise InputError(path, "file", f"nested deeper than {MAX_NESTING}") from None
         except tomllib.TOMLDecodeError as error:
             message = str(error)
             found = re.search(r"\(at line (\d+), column (\d+)\)", message)
@@ -135,9 +120,9 @@ def read_toml(path):
             twice = re.match(r"Cannot declare \('parts', '([^']+)'\) twice", what)
             if twice:
                 what = f"part {twice.group(1)!r} is declared twice (part names must be unique)"
-            raise SpecError(path, where, f"invalid TOML: {what}") from None
+            raise InputError(path, where, f"invalid TOML: {what}") from None
     if nesting(document) > MAX_NESTING:
-        raise SpecError(path, "file", f"nested deeper than {MAX_NESTING}")
+        raise InputError(path, "file", f"nested deeper than {MAX_NESTING}")
     return document
 
 

@@ -1,6 +1,6 @@
 """Reading and checking a spec file: TOML to parts and typed, resolved constraint records.
 
-Every problem with a file is a ``SpecError`` naming the file, the place in it and what
+Every problem with a file is a ``InputError`` naming the file, the place in it and what
 is wrong, raised before anything is built, solved or written. A mesh file named by
 many parts is read and checked once, with its feature sidecar
 ``<mesh stem>.features.toml``; its parts share the mesh. The spec's own feature tables
@@ -17,13 +17,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from assembly.core.errors import shown_path
 from assembly.core.limits import MAX_DEGREES, MAX_ITERATIONS, MAX_MAGNITUDE, file_problem
 from assembly.core.parameters import Parameter
 from assembly.core.part import Part, Port, load_mesh
 from assembly.core.poses import check_rigid
 from assembly.piping.generated import make, shape_of
 from assembly.piping.ports import find_ports
-from assembly.spec.checker import Checker, read_toml, show, shown_path, suggestion
+from assembly.spec.checker import Checker, read_toml, show, suggestion
 from energies.registry import ENERGIES, Invalid
 from energies.rotations import exp
 from energies.surfaces import SURFACES, scaled
@@ -470,7 +471,7 @@ class _Made:
 
 
 def load_spec(path):
-    """Read and check a spec file; returns a ``Spec`` or raises ``SpecError``."""
+    """Read and check a spec file; returns a ``Spec`` or raises ``InputError``."""
     path = Path(path)
     document = read_toml(path)
     check = Checker(path)
