@@ -11,7 +11,7 @@ from assembly.core.interrupts import watch_interrupts
 def entry():
     interrupted = watch_interrupts()
     try:
-        from assembly.cli.app import main
+        from assembly.cli.main import main
 
         if interrupted:
             raise KeyboardInterrupt

@@ -10,6 +10,7 @@ from assembly.core.part import load_mesh
 from assembly.dynamics.particle import Particle
 from assembly.spec import Checker, read_toml, suggestion
 from assembly.spec.checker import show
+from assembly.spec.kinds import check_kind
 from energies.implicit import MeshImplicit
 
 CONSTRAINT_KEYS = {
@@ -33,6 +34,7 @@ def load_spacetime(path):
     path = Path(path)
     document = read_toml(path)
     check = Checker(path)
+    check_kind(path, document, "spacetime")
     check.keys(document, {"name", "particle", "time", "constraints"}, "")
     particle = check.table(document.get("particle", {}), "particle")
     check.keys(particle, {"mass", "gravity"}, "particle")

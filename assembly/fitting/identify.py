@@ -138,12 +138,15 @@ def ranked(entries):
     return alike + [c for c in entries if c not in alike], alike
 
 
-def identify(scan, library, k=3, samples=2000, min_inliers=0.5, screens=SCREENS, fits=FITS):
+def identify(
+    scan, library, k=3, samples=2000, min_inliers=0.5, screens=SCREENS, fits=FITS, on_stage=None
+):
     """The ranked candidates of a scan (points ``(n, 3)``, or a mesh: ``samples`` of it)
     against a library ``[(name, mesh path)]``: a report dict (``status``,
     ``candidates`` with ``part``, ``inliers``, ``coverage``, ``rms``, ``pose`` (the
     part's ``world_from_part`` in the scan's frame), ``status``; the counts of parts
-    pruned, screened and fitted)."""
+    pruned, screened and fitted). ``on_stage(line)``, where given, is told each stage
+    as it ends."""
     from assembly.core.part import implicit_of
     from assembly.fitting.fit import fit, screen
 
@@ -159,6 +162,8 @@ def identify(scan, library, k=3, samples=2000, min_inliers=0.5, screens=SCREENS,
             raise InputError(path, "mesh", str(error)) from None
     parts = [derived(mesh, described_part) for mesh in meshes]
     chosen = candidates(described_scan(points), parts, screens)
+    tell = on_stage or (lambda line: None)
+    tell(f"described {len(library)} library parts, {time.perf_counter() - began:.1f} s")
     screened = []
     for index in chosen:
         mesh = meshes[index]
@@ -173,6 +178,7 @@ def identify(scan, library, k=3, samples=2000, min_inliers=0.5, screens=SCREENS,
                 "coverage": coverage(parts[index].points, pose, points, near),
             }
         )
+    tell(f"screened {len(chosen)} parts, {time.perf_counter() - began:.1f} s")
     results = []
     for entry in ranked(screened)[0][:fits]:
         mesh = meshes[entry["index"]]
@@ -192,6 +198,7 @@ def identify(scan, library, k=3, samples=2000, min_inliers=0.5, screens=SCREENS,
                 "status": result.status,
             }
         )
+        tell(f"fitted {results[-1]['part']}, {time.perf_counter() - began:.1f} s")
     results, alike = ranked(results)
     status = "unknown"
     if results and results[0]["inliers"] >= min_inliers:

@@ -4,30 +4,37 @@ A manifest lists ``[[jobs]]``, each a ``name`` (unique; its folder under the out
 folder), a ``command`` (``run``, ``fit``, ``spacetime``, ``motion``, ``identify``) and
 its ``args`` as on the command line, paths relative to the manifest. Jobs run on
 ``dask.distributed``: a ``LocalCluster`` of one single-threaded worker process per
-core, or the scheduler at ``--scheduler``. Each job is the command's own entry point
-(``assembly.cli.app.main``) in a worker, in the manifest's folder, its output folder given
-as ``-o``; its exit status and first error line are kept, so that a failing job never
-stops the others. ``results.jsonl`` in the output folder gets one line per finished
-job, appended as jobs finish: ``job``, ``command``, ``status`` (the job's report's, or
+core, or the scheduler at ``--scheduler``. Each job is the command's own pipeline
+(``assembly.pipeline.jobs``) in a worker, its arguments parsed as the command line's
+with input paths taken relative to the manifest, its output folder given as ``-o``; its
+exit status and error line are kept, so that a failing job never stops the others.
+``results.jsonl`` in the output folder gets one line per finished job, appended as jobs
+finish: ``job``, ``command``, ``status`` (the job's report's, or
 ``error``), ``exit``, ``seconds``, key figures of its report, and ``error``. A rerun
 skips the jobs recorded there, so that a killed batch resumes. Only paths and small
 dicts cross processes; each worker reads its meshes and builds their trees once
 (``assembly.core.part.load_mesh`` keeps them by file content).
 """
 
-import contextlib
-import io
 import json
 import os
-import sys
 import time
+from argparse import Namespace
+from dataclasses import dataclass
 from pathlib import Path
 
 from assembly.core.errors import InputError
-from assembly.io.outputs import FolderBusy, lock_folder
+from assembly.core.status import Status
+from assembly.io.folders import FolderBusy, lock_folder, release_folder
+from assembly.pipeline.arguments import INPUTS, check_output
+from assembly.pipeline.failures import failure
+from assembly.pipeline.jobs import PIPELINES, outcome_of
+from assembly.pipeline.options import checked_positive
+from assembly.pipeline.progress import SILENT, Progress
+from assembly.pipeline.summary import LISTED, Summary
 from assembly.spec.checker import Checker, read_toml, show
 
-COMMANDS = ("run", "fit", "spacetime", "motion", "identify")
+COMMANDS = tuple(PIPELINES)
 FIGURES = ("energy", "iterations", "rms", "inliers", "objective", "dof_total", "fitted")
 
 
@@ -65,58 +72,40 @@ def read_manifest(path):
     return out
 
 
-def run_job(job, base, out):
-    """Run one job in this process, in ``base``; returns its ``results.jsonl`` record,
-    never raises: whatever goes wrong is the record's ``error``."""
+def run_job(job: dict, base: str, out: str) -> dict:
+    """Run one job in this process: its arguments parsed as the command line's, its input
+    paths taken relative to ``base`` (the manifest's folder), its output folder
+    ``out/<name>``. Returns its ``results.jsonl`` record and never raises: whatever goes
+    wrong is the record's ``error``, with the exit status the command would have."""
+    from assembly.pipeline.arguments import parser
+
     began = time.perf_counter()
-    try:
-        return _run_job(job, base, out)
-    except Exception as error:  # noqa: BLE001 - a failing job must not stop the batch
-        return {
-            "job": job["name"],
-            "command": job["command"],
-            "exit": 3,
-            "seconds": time.perf_counter() - began,
-            "status": "error",
-            "error": f"error: {type(error).__name__}: {error}",
-        }
-
-
-def _run_job(job, base, out):
-    from assembly.cli import app as cli
-
+    record = {"job": job["name"], "command": job["command"]}
     folder = Path(out) / job["name"]
-    argv = [job["command"], *job["args"], "-o", str(folder)]
-    errors, began = io.StringIO(), time.perf_counter()
-    here = os.getcwd()
     try:
-        os.chdir(base)
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(errors):
-            try:
-                status = cli.main(argv)
-            except SystemExit as stop:  # argparse's, for bad arguments
-                status = stop.code if isinstance(stop.code, int) else 2
-            except Exception as error:  # noqa: BLE001 - a failing job must not stop the batch
-                print(f"error: {type(error).__name__}: {error}", file=errors)
-                status = 3
+        args = parser(refusing=True).parse_args([job["command"], *job["args"], "-o", str(folder)])
+        for name in INPUTS:
+            given = getattr(args, name, None)
+            if given is not None:
+                setattr(args, name, Path(base) / given)
+        check_output(args)
+        summary = outcome_of(args).summary
+    except Exception as error:  # noqa: BLE001 - a failing job must not stop the batch
+        status, line = failure(error)
+        record.update(exit=status, seconds=time.perf_counter() - began, status="error", error=line)
+        return record
+    except SystemExit as stop:  # ``-h`` or ``--version`` among a job's args
+        record.update(exit=2, seconds=time.perf_counter() - began, status="error")
+        record["error"] = f"error: {job['name']}: args: ended with exit status {stop.code}"
+        return record
     finally:
-        os.chdir(here)
-    record = {"job": job["name"], "command": job["command"], "exit": int(status)}
-    record["seconds"] = time.perf_counter() - began
-    report = folder / "report.json"
-    if status in (0, 1) and report.is_file():
-        found = json.loads(report.read_text())
-        record["status"] = found.get("status")
-        record.update({k: found[k] for k in FIGURES if k in found})
-        if job["command"] == "identify" and found.get("candidates"):
-            record["part"] = found["candidates"][0]["part"]
-        record["error"] = None
-    else:
-        lines = [line for line in errors.getvalue().splitlines() if line.strip()]
-        record["status"] = "error"
-        record["error"] = next((line for line in lines if line.startswith("error")), None) or (
-            lines[-1] if lines else f"exit status {status}"
-        )
+        release_folder(folder)
+    record.update(exit=summary.exit_code, seconds=time.perf_counter() - began)
+    record["status"] = str(summary.status)
+    record.update({k: summary.report[k] for k in FIGURES if k in summary.report})
+    if job["command"] == "identify" and summary.report.get("candidates"):
+        record["part"] = summary.report["candidates"][0]["part"]
+    record["error"] = None
     return record
 
 
@@ -152,18 +141,6 @@ def append(results, record):
         os.fsync(stream.fileno())
 
 
-def progress(done, total, failed, stream=sys.stderr):
-    width = 30
-    filled = int(width * done / max(total, 1))
-    stream.write(
-        f"\rbatch [{'#' * filled}{'.' * (width - filled)}] {done}/{total}"
-        + (f", {failed} failed" if failed else "")
-    )
-    if done == total:
-        stream.write("\n")
-    stream.flush()
-
-
 def lean_workers():
     """Dask settings for the workers a batch starts: no statistical profiler (it samples
     the job's stack every 10 ms) and no ``MALLOC_TRIM_THRESHOLD_`` (which hands every
@@ -181,9 +158,15 @@ def lean_workers():
     }
 
 
-def run_batch(manifest, out, scheduler=None, workers=None):
+def run_batch(
+    manifest: str | Path,
+    out: str | Path,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: Progress = SILENT,
+) -> list[dict]:
     """Run the jobs of a manifest not yet in ``out/results.jsonl``; returns the records
-    of this run, in the order they finished."""
+    of this run, in the order they finished; ``progress`` is told each as it finishes."""
     import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
@@ -200,7 +183,7 @@ def run_batch(manifest, out, scheduler=None, workers=None):
     results = out / "results.jsonl"
     done = recorded(results)
     pending = [job for job in jobs if job["name"] not in done]
-    total, finished, failed, records = len(pending), 0, 0, []
+    records: list[dict] = []
     if not pending:
         return records
     if scheduler is None:
@@ -219,16 +202,57 @@ def run_batch(manifest, out, scheduler=None, workers=None):
             client.submit(run_job, job, str(manifest.parent), str(out), key=f"job-{job['name']}")
             for job in pending
         ]
-        progress(0, total, 0)
         for future in as_completed(futures):
             record = future.result()
             append(results, record)
             records.append(record)
-            finished += 1
-            failed += record["status"] == "error"
-            progress(finished, total, failed)
+            progress.line(
+                f"  {len(records)} of {len(pending)}: {record['job']} {record['status']}, "
+                f"{record['seconds']:.1f} s"
+            )
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
     return records
+
+
+@dataclass
+class BatchOutcome:
+    summary: Summary
+    records: list[dict]  # this run's, in the order they finished
+
+
+def run_manifest(
+    manifest: str | Path,
+    output: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: Progress = SILENT,
+) -> BatchOutcome:
+    """Run a manifest's jobs into ``output``; ``failed`` where any job of the batch
+    (of this run or an earlier one) failed, else ``converged``."""
+    checked_positive(manifest, "--workers", workers)
+    jobs = read_manifest(manifest)
+    records = run_batch(manifest, output, scheduler, workers, progress)
+    everything = recorded_records(Path(output) / "results.jsonl")
+    failed = [r["job"] for r in everything if r["exit"] != 0]
+    status = Status.FAILED if failed else Status.CONVERGED
+    lines = [
+        f"batch {manifest}: {len(records)} jobs run, {len(jobs) - len(records)} done "
+        f"before, {len(failed)} of {len(everything)} failed"
+        + (": " + ", ".join(failed[:LISTED]) if failed else "")
+    ]
+    report = {"command": "batch", "status": status, "jobs": len(jobs), "failed": failed}
+    return BatchOutcome(Summary("batch", status, report, lines, Path(output)), records)
+
+
+def from_arguments(args: Namespace, progress: Progress = SILENT) -> BatchOutcome:
+    return run_manifest(
+        args.manifest,
+        args.output,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        progress=progress,
+    )

@@ -25,6 +25,7 @@ from assembly.core.poses import check_rigid
 from assembly.piping.generated import make, shape_of
 from assembly.piping.ports import find_ports
 from assembly.spec.checker import Checker, read_toml, show, suggestion
+from assembly.spec.kinds import check_kind
 from energies.registry import ENERGIES, Invalid
 from energies.rotations import exp
 from energies.surfaces import SURFACES, scaled
@@ -475,6 +476,7 @@ def load_spec(path):
     path = Path(path)
     document = read_toml(path)
     check = Checker(path)
+    check_kind(path, document, "run")
     check.keys(document, {"name", "units", "solver", "parts", "constraints"}, "")
     units = document.get("units")
     if units is not None and (not isinstance(units, str) or units not in UNITS):

@@ -12,6 +12,7 @@ import numpy as np
 import trimesh
 
 from assembly.core.interrupts import held_interrupts
+from assembly.viz import VIEWS
 from energies.rotations import exp, log
 
 PALETTE = [
@@ -54,7 +55,6 @@ def _pyvista():
     return pyvista
 
 
-VIEWS = ("iso", "top", "front", "side")
 TRANSLUCENT_SIZE = 3.0  # parts this many times the median part's size are drawn see-through
 TRANSLUCENT_OPACITY = 0.3
 GIF_FRAMES = 36

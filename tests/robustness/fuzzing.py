@@ -143,8 +143,8 @@ def outcome(status, err, out_folder):
 
 
 def run_in_process(argv):
-    """``(exit status, stderr)`` of ``assembly.cli.app.main(argv)`` in this process."""
-    from assembly.cli import app as cli
+    """``(exit status, stderr)`` of ``assembly.cli.main.main(argv)`` in this process."""
+    from assembly.cli import main as cli
 
     errors = io.StringIO()
     with redirect_stdout(io.StringIO()), redirect_stderr(errors):

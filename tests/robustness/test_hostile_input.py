@@ -12,8 +12,9 @@ import time
 import numpy as np
 import pytest
 
-from assembly.cli import app as cli
-from assembly.io.outputs import report_json
+from assembly.cli import check as check_command
+from assembly.cli import main as cli
+from assembly.io.reports import report_json
 from tests.helpers import CHAIN, MESHES, ROOT, assemble, chain_spec
 from tests.robustness.fuzzing import run_in_process
 
@@ -128,21 +129,21 @@ def test_an_output_folder_holding_the_spec_is_refused(tmp_path):
 
 
 def test_an_internal_error_exits_3_with_one_line(monkeypatch, capsys):
-    def broken(args):
+    def broken(args, progress):
         raise RuntimeError("something inside broke")
 
-    monkeypatch.setitem(cli.COMMANDS, "check", broken)
+    monkeypatch.setattr(check_command, "command", broken)
     assert cli.main(["check", "whatever.toml"]) == 3
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "internal error" in err and "--debug" in err
 
 
 def test_numpy_warnings_do_not_reach_the_user(monkeypatch, capsys):
-    def noisy(args):
+    def noisy(args, progress):
         np.array([1e308]) * 10.0
         return 0
 
-    monkeypatch.setitem(cli.COMMANDS, "check", noisy)
+    monkeypatch.setattr(check_command, "command", noisy)
     assert cli.main(["check", "whatever.toml"]) == 0
     assert capsys.readouterr().err == ""
 
@@ -259,7 +260,7 @@ def test_a_folder_another_run_writes_into_is_refused(tmp_path):
         [
             sys.executable,
             "-c",
-            "import sys, time; from assembly.io.outputs import lock_folder; "
+            "import sys, time; from assembly.io.folders import lock_folder; "
             "lock_folder(sys.argv[1]); print('held', flush=True); time.sleep(60)",
             str(tmp_path / "out"),
         ],

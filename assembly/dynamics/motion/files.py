@@ -8,7 +8,7 @@ rotation (quaternion, scalar last) of its ``world_from_part``, numbers in full.
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from assembly.io.outputs import glb_bytes
+from assembly.io.gltf import glb_bytes
 
 NEWTON = 1e-3  # kg mm / s^2 in newtons
 

@@ -135,6 +135,7 @@ def plan(
     margin=0.0,
     floor=None,
     deadline=None,
+    on_flight=None,
 ):
     """The ``Motion`` of the free parts of an assembly into ``poses`` ``{name: (4, 4)}``.
 
@@ -143,6 +144,7 @@ def plan(
     a height (world z) that every path keeps above. Past ``deadline``
     (``time.perf_counter``) each path stops improving: a flight not planned by then
     keeps its first path, with status ``not_converged`` (or ``collides``).
+    ``on_flight(flight, total)``, where given, is called as each flight is planned.
     """
     movable = [k for k in range(len(parts)) if not fixed[k]]
     bodies = {k: body_of(parts[k].mesh) for k in movable}
@@ -183,6 +185,8 @@ def plan(
             )
         )
         in_place.append(part)
+        if on_flight is not None:
+            on_flight(flights[-1], len(removals))
     return Motion(
         flights,
         [parts[k].name for k in stuck],

@@ -5,7 +5,8 @@ import numpy as np
 import trimesh
 
 from assembly.core.part import Part
-from assembly.io.outputs import glb_bytes, poses_json
+from assembly.io.gltf import glb_bytes
+from assembly.io.reports import poses_json
 from energies.rotations import exp, matrix_from_pose
 
 

@@ -290,7 +290,7 @@ def test_a_part_with_a_free_length_is_bound_through_its_ports_only(tmp_path, ent
 
 def test_max_seconds_bounds_the_continuous_and_the_rounded_solve_together(tmp_path, monkeypatch):
     import assembly.piping.rounding
-    from assembly.cli import app as cli
+    from assembly.cli import main as cli
 
     limits = []
     real = assembly.piping.rounding.solve

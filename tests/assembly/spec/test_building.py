@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from assembly.cli import app as cli
+from assembly.cli import main as cli
 from assembly.solvers import solve
 from assembly.spec import build_problem, building, load_spec
 from energies.registry import ENERGIES, EnergyType, Key

@@ -1,0 +1,179 @@
+"""``report.json`` of ``run``: each constraint's residual, the freedoms left at the
+solution, the solved parameters, and the status that all of them earn together."""
+
+import numpy as np
+
+from assembly.core.analysis import diagnose
+from assembly.core.elimination import NotFactored, unconnected
+from assembly.core.problem import Problem, State
+from assembly.core.status import Status
+from assembly.piping.cutlist import bill_of_materials
+from assembly.piping.rounding import Rounding
+from assembly.solvers.result import SolveResult, Termination
+from assembly.spec.building import Placement
+from assembly.spec.reading import Spec
+from assembly.spec.rolls import free_rolls
+from assembly.spec.snap import unmatched_ports
+from energies.tolerances import residual_limit
+
+NAMED_KEYS = ("a", "b", "point", "surface", "part", "target")  # a constraint's sides, shown
+
+
+def solve_status(result: SolveResult) -> Status:
+    """What the solver's stopping reason says: converged where the stopping rule held,
+    conflicting at a minimum with energy left, else not converged."""
+    if result.termination is Termination.CONVERGED:
+        return Status.CONVERGED
+    if result.termination is Termination.STATIONARY:
+        return Status.CONFLICTING
+    return Status.NOT_CONVERGED
+
+
+def constraint_report(
+    spec: Spec, placement: Placement, residuals: list[np.ndarray], limit: float
+) -> list[dict]:
+    """A table per constraint of the spec: its type, sides, largest residual and whether
+    that is within ``limit``."""
+    out = []
+    worst = placement.residuals(residuals).tolist()
+    for constraint, residual in zip(spec.constraints, worst, strict=True):
+        entry = {"type": constraint.type}
+        for key in NAMED_KEYS:
+            if key in constraint.keys and not isinstance(constraint.keys[key], list):
+                entry[key] = constraint.keys[key]
+        entry.update(residual=residual, satisfied=bool(residual <= limit))
+        if constraint.hard:
+            entry["hard"] = True
+        if constraint.snapped:
+            entry["snapped"] = True
+        out.append(entry)
+    return out
+
+
+def freedoms(
+    spec: Spec, problem: Problem, placement: Placement, state: State, tolerance: float
+) -> dict:
+    """The report's ``dof`` (per part), ``dof_total``, ``dof_description``,
+    ``free_rolls``, ``free_parameters``, ``parameter_dof`` and ``redundant`` at a state."""
+    try:
+        diagnosis = diagnose(problem, state, tolerance)
+    except NotFactored as error:
+        return {
+            "dof": None,
+            "dof_total": None,
+            "dof_description": [str(error)],
+            "free_rolls": [],
+            "free_parameters": [],
+            "parameter_dof": 0,
+            "redundant": [],
+            "redundancy_complete": False,
+        }
+    counts = diagnosis.freedoms.counts
+    names = dict.fromkeys(constraint_label(spec, placement, f) for f in diagnosis.redundant)
+    moving = [diagnosis.freedoms.part(k) for k in np.flatnonzero(counts)]
+    return {
+        "dof": dict(zip(diagnosis.freedoms.names, counts.tolist(), strict=True)),
+        "dof_total": diagnosis.dof,
+        "dof_description": [freedom.describe() for freedom in moving],
+        "free_rolls": free_rolls(spec, problem, state, moving),
+        "free_parameters": diagnosis.parameters,
+        "parameter_dof": diagnosis.parameter_dof,
+        "redundant": list(names),
+        "redundancy_complete": diagnosis.redundancy_complete,
+    }
+
+
+def constraint_label(spec: Spec, placement: Placement, finding: object) -> str:
+    """``constraints[i] type`` of the constraint a diagnostic finding is about."""
+    instance = placement.constraint_of[finding.binding][finding.instance]  # type: ignore[attr-defined]
+    constraint = spec.constraints[instance]
+    return f"{constraint.where} {constraint.type}"
+
+
+def run_report(
+    spec: Spec, problem: Problem, placement: Placement, result: SolveResult, tolerance: float
+) -> dict:
+    """The report of a solved spec, its ``status`` earned: ``converged`` only where the
+    stopping rule held and every constraint is satisfied; then ``unconnected`` where a
+    part is tied to nothing, ``underconstrained`` where freedoms are left."""
+    constraints = constraint_report(spec, placement, result.residuals, residual_limit(tolerance))
+    status = solve_status(result)
+    if status is Status.CONVERGED and not all(c["satisfied"] for c in constraints):
+        status = Status.NOT_CONVERGED
+    left = freedoms(spec, problem, placement, result.state, tolerance)
+    report = {
+        "command": "run",
+        "name": spec.name,
+        "status": status,
+        "method": result.method,
+        "iterations": result.iterations,
+        "evaluations": result.evaluations,
+        "energy": result.energy,
+        "initial_energy": result.initial_energy,
+        "seconds": result.seconds,
+        "message": result.message,
+        "constraints": constraints,
+        "snapped": [{"a": c.keys["a"], "b": c.keys["b"]} for c in spec.constraints if c.snapped],
+        "fixed": [name for name, fixed in zip(problem.names, problem.fixed, strict=True) if fixed],
+    }
+    report.update(left)
+    report["unconnected"] = unconnected(problem)
+    if spec.solver.get("snap", 0.0) > 0:
+        report["unmatched_ports"] = unmatched_ports(spec)
+    if report["unconnected"] and status is Status.CONVERGED:
+        report["status"] = Status.UNCONNECTED
+    elif status is Status.CONVERGED and (
+        any((left["dof"] or {}).values()) or left["parameter_dof"]
+    ):
+        report["status"] = Status.UNDERCONSTRAINED
+    return report
+
+
+def parameter_report(rounding: Rounding, rows: list[dict]) -> dict:
+    """The report's ``parameters``: each free parameter solved (continuous and as cut, the
+    bound it is held at), the misfit that rounding leaves and the parameter to free,
+    the cut list and the bill of materials."""
+    first, last = rounding.continuous.state, rounding.result.state
+    problem = rounding.original
+    at_first = dict(problem.active_bounds(first))
+    at_last = dict(rounding.problem.active_bounds(last))
+    solved = []
+    for k in np.flatnonzero(problem.parameter_free):
+        parameter = problem.parameters[k]
+        bound = at_last.get(int(k)) or at_first.get(int(k))
+        solved.append(
+            {
+                "parameter": problem.parameter_name(k),
+                "unit": parameter.unit,
+                "solved": round(parameter.shown(first.parameters[k]), 9),
+                "cut": round(parameter.shown(last.parameters[k]), 9),
+                "rounded": int(k) in rounding.rounded,
+                "bound": bound,
+                "bound_value": None
+                if bound is None
+                else parameter.shown(parameter.lower if bound == "min" else parameter.upper),
+            }
+        )
+    return {
+        "solved": solved,
+        "misfit": rounding.misfit,
+        "free_to_close": rounding.free_to_close,
+        "closes": rounding.closes,
+        "cutlist": rows,
+        "bom": bill_of_materials(rows),
+    }
+
+
+def parameter_status(report: dict, tolerance: float) -> Status:
+    """``at_bound`` where the continuous solve leaves constraints unsatisfied with a
+    parameter at a bound, ``rounding_misfit`` where rounding leaves more than the limit;
+    otherwise the report's status."""
+    parameters = report["parameters"]
+    unsatisfied = not all(c["satisfied"] for c in report["constraints"])
+    if not unsatisfied:
+        return report["status"]
+    if parameters["misfit"] is not None and parameters["misfit"] > residual_limit(tolerance):
+        return Status.ROUNDING_MISFIT
+    if any(entry["bound"] for entry in parameters["solved"]):
+        return Status.AT_BOUND
+    return report["status"]
