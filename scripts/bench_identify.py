@@ -80,12 +80,19 @@ def main():
         folder = Path(folder)
         library = build_library(folder / "library", args.distractors)
         answers, statuses, runners = [], Counter(), {}
+        total = len(sources()) * args.scans
         for path in sources():
             mesh = load_mesh(path)
             for _ in range(args.scans):
                 found = identify(partial_scan(mesh, rng), library, k=3, samples=args.samples)
                 named = [c["part"] for c in found["candidates"]]
                 answers.append((path.stem, named[0] if named else None))
+                print(
+                    f"  scan {len(answers)} of {total}: {path.stem} -> {answers[-1][1]}, "
+                    f"{found['seconds']:.1f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 statuses[found["status"]] += 1
                 if len(named) > 1:
                     first, second = found["candidates"][:2]
@@ -116,6 +123,7 @@ def main():
         )
         ratios = []
         for path in sources()[:: max(1, len(sources()) // 5)]:
+            print(f"  against {len(large)} parts: {path.stem}", file=sys.stderr, flush=True)
             mesh = load_mesh(path)
             points = partial_scan(mesh, rng)
             implicit = implicit_of(mesh)  # built before: a worker keeps its trees

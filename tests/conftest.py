@@ -1,6 +1,10 @@
+import functools
 import gc
 
+import pytest
 from hypothesis import settings
+
+from tests.helpers import chain_spec
 
 # The same examples on every run: a failure seen once can be seen again.
 settings.register_profile("repeatable", derandomize=True, print_blob=True)
@@ -14,3 +18,11 @@ def pytest_unconfigure(config):
     cases.sphere_mesh.cache_clear()
     cases.box_mesh.cache_clear()
     gc.collect()
+
+
+@pytest.fixture
+def spec_file(tmp_path):
+    """A writer of spec files in the test's folder: ``spec_file(text=CHAIN,
+    name="spec.toml")`` writes ``text`` with ``{pipe}``, ``{elbow}`` and ``{short}``
+    naming the shipped meshes relative to it, and returns its path."""
+    return functools.partial(chain_spec, tmp_path)

@@ -8,7 +8,8 @@ import sys
 from assembly.core.interrupts import watch_interrupts
 
 
-def entry():
+def entry() -> None:
+    """Run ``assemble`` with the process's arguments and exit with its status."""
     interrupted = watch_interrupts()
     try:
         from assembly.cli.main import main

@@ -36,7 +36,12 @@ def main(argv: list[str] | None = None) -> int:
                 raise KeyboardInterrupt
             check_output(args)
             module = importlib.import_module(COMMANDS[args.command])
-            return module.command(args, Stderr())
+            if interrupted:  # a library swallowed the interrupt as it loaded
+                raise KeyboardInterrupt
+            status = module.command(args, Stderr())
+            if interrupted:  # ... or as it loaded later, lazily: the command ran to its end
+                raise KeyboardInterrupt
+            return status
     except KeyboardInterrupt:
         if args.debug:
             raise

@@ -5,7 +5,7 @@ import tempfile
 from pathlib import Path
 
 
-def write_atomic(path, data):
+def write_atomic(path: str | os.PathLike[str], data: str | bytes) -> None:
     """Write bytes or text to ``path`` so that it never exists half-written."""
     path = Path(path)
     payload = data.encode("utf-8") if isinstance(data, str) else data

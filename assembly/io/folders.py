@@ -26,14 +26,16 @@ WRITTEN = (
     "motion.csv",
 )
 
-_HELD = {}  # folder -> its open lock file, for this process's command (``release_folders``)
+_HELD: dict[
+    Path, int
+] = {}  # folder -> its open lock file, for this process's command (``release_folders``)
 
 
 class FolderBusy(Exception):
     """Another process holds the lock of an output folder."""
 
 
-def lock_folder(folder):
+def lock_folder(folder: str | os.PathLike[str]) -> None:
     """Hold ``folder``'s lock (``flock`` on the folder itself: no file is left in it)
     until ``release_folders``; ``FolderBusy`` where another run holds it."""
     import fcntl
@@ -57,13 +59,13 @@ def release_folder(folder: str | os.PathLike[str]) -> None:
         os.close(handle)
 
 
-def release_folders():
+def release_folders() -> None:
     """Let go of every output folder this process holds."""
     while _HELD:
         os.close(_HELD.popitem()[1])
 
 
-def fresh_folder(folder):
+def fresh_folder(folder: str | os.PathLike[str]) -> Path:
     """Make ``folder`` ready for one run: made where missing, locked for this command
     (``lock_folder``), and cleared of the files that earlier runs of this tool wrote
     there (``WRITTEN``; nothing else is touched).

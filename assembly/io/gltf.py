@@ -7,8 +7,12 @@ node, too much for 100,000 parts."""
 
 import json
 import struct
+from collections.abc import Sequence
 
 import numpy as np
+import trimesh
+
+from assembly.core.part import Part
 
 GLB_MAGIC, JSON_CHUNK, BIN_CHUNK = 0x46546C67, 0x4E4F534A, 0x004E4942
 
@@ -52,7 +56,11 @@ def _track_accessors(tracks, views, accessors, chunks, offset):
     return [{"name": "motion", "channels": channels, "samplers": samplers}], offset
 
 
-def glb_bytes(parts, world_from_part, tracks=None):
+def glb_bytes(
+    parts: Sequence[Part],
+    world_from_part: np.ndarray,
+    tracks: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None,
+) -> bytes:
     """A GLB scene of parts ``(P,)`` at poses ``(P, 4, 4)``, one mesh per distinct mesh object.
 
     ``tracks``: ``{part index: (times (k,), translations (k, 3), rotations (k, 4))}``, an
@@ -60,10 +68,15 @@ def glb_bytes(parts, world_from_part, tracks=None):
     the first keyframe as translation and rotation instead of a matrix, as glTF asks of
     animated nodes, and one animation holds a translation and a rotation channel each.
     """
-    meshes, mesh_of = {}, []
+    meshes: dict[int, tuple[int, trimesh.Trimesh]] = {}
+    mesh_of: list[int] = []
     for part in parts:
         mesh_of.append(meshes.setdefault(id(part.mesh), (len(meshes), part.mesh))[0])
-    accessors, views, gltf_meshes, chunks, offset = [], [], [], [], 0
+    accessors: list[dict] = []
+    views: list[dict] = []
+    gltf_meshes: list[dict] = []
+    chunks: list[bytes] = []
+    offset = 0
     for index, mesh in meshes.values():
         vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float32)
         faces = np.ascontiguousarray(mesh.faces, dtype=np.uint32)

@@ -2,11 +2,12 @@
 
 import json
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 
-def poses_json(names, world_from_part):
+def poses_json(names: Sequence[str], world_from_part: np.ndarray | Sequence[np.ndarray]) -> str:
     """``{"part": 4x4 list}`` text of ``world_from_part (P, 4, 4)``, a part per line."""
     if not names:
         return "{}\n"

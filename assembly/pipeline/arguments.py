@@ -3,6 +3,7 @@
 mesh library: ``assemble --help`` loads only this."""
 
 import argparse
+import sys
 from pathlib import Path
 
 from assembly.core.errors import InputError
@@ -56,7 +57,7 @@ def parser(refusing: bool = False) -> argparse.ArgumentParser:
     kind = Refusing if refusing else argparse.ArgumentParser
     top = kind(prog="assemble", description="Place rigid parts by constraints.")
     top.add_argument("--debug", action="store_true", help="show tracebacks")
-    top.add_argument("--version", action="version", version=f"%(prog)s {version()}")
+    top.add_argument("--version", action=Version, nargs=0, help="print the version and exit")
     sub = top.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="solve a spec and write poses, report and scene")
     check = sub.add_parser("check", help="validate a spec, count freedoms; solves nothing")
@@ -135,6 +136,15 @@ def parser(refusing: bool = False) -> argparse.ArgumentParser:
         # SUPPRESS: the subcommand's flag must not overwrite the one given before it
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     return top
+
+
+class Version(argparse.Action):
+    """``--version``: the version is looked up only when it is asked for, since reading
+    the package's metadata costs more than the rest of ``--help``."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+        sys.stdout.write(f"{parser.prog} {version()}\n")
+        parser.exit()
 
 
 def version() -> str:

@@ -33,16 +33,18 @@ from assembly.pipeline.options import checked_positive
 from assembly.pipeline.progress import SILENT, Progress
 from assembly.pipeline.summary import LISTED, Summary
 from assembly.spec.checker import Checker, read_toml, show
+from assembly.spec.kinds import check_kind
 
 COMMANDS = tuple(PIPELINES)
 FIGURES = ("energy", "iterations", "rms", "inliers", "objective", "dof_total", "fitted")
 
 
-def read_manifest(path):
+def read_manifest(path: str | Path) -> list[dict]:
     """The jobs of a manifest: ``[{"name", "command", "args"}]``; ``InputError`` otherwise."""
     path = Path(path)
     document = read_toml(path)
     check = Checker(path)
+    check_kind(path, document, "batch")
     check.keys(document, {"jobs"}, "")
     jobs = document.get("jobs")
     if not isinstance(jobs, list) or not jobs:
@@ -109,7 +111,7 @@ def run_job(job: dict, base: str, out: str) -> dict:
     return record
 
 
-def recorded_records(results):
+def recorded_records(results: Path) -> list[dict]:
     """The records in ``results.jsonl``, the first of each job (a torn line is none)."""
     if not results.is_file():
         return []
@@ -126,12 +128,12 @@ def recorded_records(results):
     return out
 
 
-def recorded(results):
+def recorded(results: Path) -> set[str]:
     """Names of the jobs already in ``results.jsonl``."""
     return {record["job"] for record in recorded_records(results)}
 
 
-def append(results, record):
+def append(results: Path, record: dict) -> None:
     """Append one record as a line, flushed to disk before the next; a line torn by a
     killed batch is ended first, so that it stays a line of its own (and is skipped)."""
     torn = results.is_file() and results.stat().st_size and not results.read_bytes().endswith(b"\n")
@@ -141,7 +143,7 @@ def append(results, record):
         os.fsync(stream.fileno())
 
 
-def lean_workers():
+def lean_workers() -> dict:
     """Dask settings for the workers a batch starts: no statistical profiler (it samples
     the job's stack every 10 ms) and no ``MALLOC_TRIM_THRESHOLD_`` (which hands every
     large freed array back to the kernel, so that two workers side by side wait on page

@@ -52,10 +52,13 @@ def surface_file(path: str | Path) -> trimesh.Trimesh | Cloud:
 
 def fit_surfaces(
     part_path: str | Path, target_path: str | Path
-) -> tuple[trimesh.Trimesh | np.ndarray, trimesh.Trimesh | np.ndarray, object]:
+) -> tuple[
+    trimesh.Trimesh | np.ndarray, trimesh.Trimesh | np.ndarray, MeshImplicit | PointsImplicit
+]:
     """``(part, target, the target's implicit)`` of two files: meshes, or the ``(n, 3)``
     points of a point cloud; an ``InputError`` naming the file where one cannot serve."""
     part, target = surface_file(part_path), surface_file(target_path)
+    implicit: MeshImplicit | PointsImplicit
     try:
         if isinstance(target, Cloud):
             implicit = PointsImplicit(target.points, target.normals)

@@ -49,6 +49,10 @@ def identify_scan(
         on_stage=lambda line: progress.line(f"  {line}"),
     )
     report.update(scan=str(scan_path), library_path=str(library_path))
+    report["files"] = {
+        "scan": str(Path(scan_path).resolve()),
+        "candidates": {name: str(Path(path).resolve()) for name, path in library},
+    }
     report["status"] = Status(report["status"])
     best = report["candidates"][0] if report["candidates"] else None
     lines = [

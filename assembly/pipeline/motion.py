@@ -146,9 +146,9 @@ def fly_in(
     report = motion_report(motion, time.perf_counter() - began)
     report["name"] = assembled.name
     report["status"] = Status(report["status"])
-    cut = report["status"] is not Status.CONVERGED and seconds is not None
-    if cut and time.perf_counter() >= began + seconds:  # a flight's path stopped short
-        report["message"] = time_limit_message(seconds)
+    converged = report["status"] is Status.CONVERGED
+    if seconds is not None and not converged and time.perf_counter() >= began + seconds:
+        report["message"] = time_limit_message(seconds)  # a flight's path stopped short
     summary = Summary("motion", report["status"], report, motion_lines(report))
     if output is not None:
         files = {

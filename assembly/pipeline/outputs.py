@@ -1,6 +1,7 @@
 """Writing a command's output folder: every file made first, then the folder cleared of
 an earlier run's files and each written whole. A folder that cannot be one is bad input."""
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from assembly.core.errors import InputError
@@ -19,7 +20,7 @@ def output_folder(path: str | Path) -> Path:
         raise InputError(path, "-o", error.strerror or str(error)) from None
 
 
-def written(path: str | Path, files: dict[str, str | bytes]) -> Path:
+def written(path: str | Path, files: Mapping[str, str | bytes]) -> Path:
     """Write ``files`` (``{name: text or bytes}``, all made before this is called) into
     the output folder ``path``; the folder."""
     folder = output_folder(path)

@@ -5,6 +5,7 @@ parameterized parts ``cutlist.csv``, ``bom.csv`` and ``pipeline.pcf``."""
 from argparse import Namespace
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -118,11 +119,11 @@ def _check_hard(spec: Spec, problem: Problem, solver: object, name: str) -> None
         raise InputError(spec.path, f"{hard[0].where}.hard", str(error)) from None
 
 
-def solver_options(spec: Spec, max_seconds: float | None = None) -> dict:
+def solver_options(spec: Spec, max_seconds: float | None = None) -> dict[str, Any]:
     """The options of ``solve_rounded`` that a spec's ``[solver]`` gives: ``tolerance``,
     and ``max_iterations`` and ``max_seconds`` where set (``max_seconds``, from
     ``--max-seconds``, over the spec's)."""
-    options = {"tolerance": float(spec.solver.get("tolerance", DEFAULT_TOLERANCE))}
+    options: dict[str, Any] = {"tolerance": float(spec.solver.get("tolerance", DEFAULT_TOLERANCE))}
     if "max_iterations" in spec.solver:
         options["max_iterations"] = int(spec.solver["max_iterations"])
     seconds = max_seconds if max_seconds is not None else spec.solver.get("max_seconds")
@@ -194,7 +195,7 @@ def run_spec(
         shown = captions(report) if labels else False
         if render:
             pictures.assembly(
-                summary.folder, solved.parts, result.poses, spec.name, view, shown, progress
+                summary.folder, solved.parts, result.poses or {}, spec.name, view, shown, progress
             )
         if animate:
             path = [problem.poses(record.state) for record in result.history]

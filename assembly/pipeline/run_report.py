@@ -1,6 +1,8 @@
 """``report.json`` of ``run``: each constraint's residual, the freedoms left at the
 solution, the solved parameters, and the status that all of them earn together."""
 
+from typing import cast
+
 import numpy as np
 
 from assembly.core.analysis import diagnose
@@ -100,7 +102,7 @@ def run_report(
     status = solve_status(result)
     if status is Status.CONVERGED and not all(c["satisfied"] for c in constraints):
         status = Status.NOT_CONVERGED
-    left = freedoms(spec, problem, placement, result.state, tolerance)
+    left = freedoms(spec, problem, placement, cast(State, result.state), tolerance)
     report = {
         "command": "run",
         "name": spec.name,
@@ -133,10 +135,11 @@ def parameter_report(rounding: Rounding, rows: list[dict]) -> dict:
     """The report's ``parameters``: each free parameter solved (continuous and as cut, the
     bound it is held at), the misfit that rounding leaves and the parameter to free,
     the cut list and the bill of materials."""
-    first, last = rounding.continuous.state, rounding.result.state
-    problem = rounding.original
+    continuous, rounded = cast(SolveResult, rounding.continuous), cast(SolveResult, rounding.result)
+    first, last = cast(State, continuous.state), cast(State, rounded.state)
+    problem = cast(Problem, rounding.original)
     at_first = dict(problem.active_bounds(first))
-    at_last = dict(rounding.problem.active_bounds(last))
+    at_last = dict(cast(Problem, rounding.problem).active_bounds(last))
     solved = []
     for k in np.flatnonzero(problem.parameter_free):
         parameter = problem.parameters[k]

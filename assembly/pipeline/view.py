@@ -70,19 +70,55 @@ def _spacetime(folder: Path, report: dict, view: str, labels: bool) -> Path | No
     return pictures.view_trajectory(problem, table[:, 1:4], table[:, 4:7], folder / "view.png")
 
 
+def _identify(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
+    from assembly.pipeline.fit import fit_surfaces
+    from assembly.viz import pictures
+
+    files = report.get("files")
+    candidates = report.get("candidates")
+    if not isinstance(files, dict) or not isinstance(candidates, list) or not candidates:
+        raise InputError(folder / "report.json", "candidates", "names no part to show")
+    best = candidates[0]
+    mesh = files.get("candidates", {}).get(best.get("part"))
+    if not isinstance(mesh, str) or not isinstance(files.get("scan"), str):
+        raise InputError(folder / "report.json", "files", "names no mesh of the best part")
+    part, scan, implicit = fit_surfaces(mesh, files["scan"])
+    try:
+        pose = np.asarray(best["pose"], dtype=float).reshape(4, 4)
+    except (KeyError, TypeError, ValueError) as error:
+        raise InputError(folder / "report.json", "candidates[0].pose", str(error)) from None
+    return pictures.view_fit(part, scan, pose, implicit, folder / "view.png", view=view)
+
+
+def _batch(folder: Path) -> InputError:
+    """The refusal of a batch's folder, which holds one folder a job: it names them."""
+    jobs = sorted(p.name for p in folder.iterdir() if (p / "report.json").is_file())
+    return InputError(
+        folder,
+        "results.jsonl",
+        "a batch's folder holds a folder a job; view one of them"
+        + (f": {', '.join(str(folder / job) for job in jobs[:3])}" if jobs else ""),
+    )
+
+
 SHOWN: dict[str, Callable[[Path, dict, str, bool], Path | None]] = {
     "run": _run,
     "fit": _fit,
     "spacetime": _spacetime,
     "motion": _motion,
+    "identify": _identify,
 }
 
 
 def view_folder(
     folder: str | Path, *, view: str = "iso", labels: bool = False, progress: Progress = SILENT
 ) -> ViewOutcome:
-    """Show an output folder of ``run``, ``fit``, ``spacetime`` or ``motion``."""
+    """Show an output folder of ``run``, ``fit``, ``spacetime``, ``motion`` or
+    ``identify`` (the scan with the best part at its pose); a batch's folder is refused
+    with the names of its jobs' folders."""
     folder = Path(folder)
+    if (folder / "results.jsonl").is_file() and not (folder / "report.json").is_file():
+        raise _batch(folder)
     report = read_report(folder)
     command = report.get("command", "run")
     show = SHOWN.get(command) if isinstance(command, str) else None

@@ -195,3 +195,20 @@ def test_the_demo_is_flown_into_place_without_interpenetration(tmp_path):
 def test_paths_need_five_samples():
     with pytest.raises(ValueError, match="5 samples"):
         PathProblem(None, np.eye(4), np.eye(4), 1.0, 4)
+
+
+def test_each_flight_is_told_as_it_is_planned_and_its_folder_can_be_viewed(tmp_path):
+    spec = peg_spec(tmp_path)
+    status, output, report = motion(spec, tmp_path / "out")
+    assert status == 0 and "  flew peg (1 of 1): converged, " in output, output
+    status, out, err = assemble("view", tmp_path / "out")
+    assert status == 0 and out == f"no display: wrote {tmp_path / 'out' / 'view.png'}\n", err
+    assert Image.open(tmp_path / "out" / "view.png").size == (1280, 960)
+
+
+def test_view_of_a_damaged_motion_folder_is_one_line(tmp_path):
+    spec = peg_spec(tmp_path)
+    motion(spec, tmp_path / "out")
+    (tmp_path / "out" / "motion.glb").write_bytes(b"glTF not really")
+    status, _, err = assemble("view", tmp_path / "out")
+    assert status == 2 and err.count("\n") == 1 and "motion.glb: scene: cannot read" in err

@@ -64,7 +64,9 @@ def test_a_local_cluster_gives_what_serial_runs_give(tmp_path):
     assert found["which"]["status"] == "identified"
     for name, command, args in jobs[:5]:
         serial = tmp_path / "serial" / name
-        assemble(command, *args, "-o", serial, cwd=tmp_path)
+        # a job reads its inputs from the manifest's folder, as a run of their full paths
+        given = [tmp_path / a if (tmp_path / str(a)).exists() else a for a in args]
+        assemble(command, *given, "-o", serial, cwd=tmp_path)
         batch = tmp_path / "batch" / name
         mine = json.loads((batch / "report.json").read_text())
         theirs = json.loads((serial / "report.json").read_text())
@@ -179,3 +181,21 @@ def test_the_workers_a_batch_starts_run_without_the_profiler_and_trimming():
         cluster = LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None)
     with cluster, Client(cluster) as client:
         assert client.submit(worker_settings).result() == (None, False)
+
+
+def test_a_job_runs_its_pipeline_in_place_printing_nothing(tmp_path, monkeypatch, capsys):
+    from assembly.pipeline.batch import run_job
+
+    spec = chain_spec(tmp_path)
+
+    def refused(path):
+        raise AssertionError(f"a job changed folder to {path}")
+
+    monkeypatch.setattr(os, "chdir", refused)
+    job = {"name": "chain", "command": "run", "args": [spec.name]}
+    record = run_job(job, str(tmp_path), str(tmp_path / "batch"))
+    assert record["exit"] == 0 and record["status"] == "converged" and record["error"] is None
+    assert (tmp_path / "batch" / "chain" / "report.json").is_file()
+    bad = run_job({**job, "args": ["--nope"]}, str(tmp_path), str(tmp_path / "batch"))
+    assert bad["exit"] == 2 and "unrecognized arguments: --nope" in bad["error"]
+    assert capsys.readouterr() == ("", "")
