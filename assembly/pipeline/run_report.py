@@ -5,7 +5,7 @@ from typing import cast
 
 import numpy as np
 
-from assembly.core.analysis import diagnose
+from assembly.core.analysis import Finding, diagnose
 from assembly.core.elimination import NotFactored, unconnected
 from assembly.core.problem import Problem, State
 from assembly.core.status import Status
@@ -85,9 +85,9 @@ def freedoms(
     }
 
 
-def constraint_label(spec: Spec, placement: Placement, finding: object) -> str:
+def constraint_label(spec: Spec, placement: Placement, finding: Finding) -> str:
     """``constraints[i] type`` of the constraint a diagnostic finding is about."""
-    instance = placement.constraint_of[finding.binding][finding.instance]  # type: ignore[attr-defined]
+    instance = placement.constraint_of[finding.binding][finding.instance]
     constraint = spec.constraints[instance]
     return f"{constraint.where} {constraint.type}"
 

@@ -6,7 +6,7 @@ import pytest
 import trimesh
 
 from assembly.spec import read_toml
-from tests.helpers import CHAIN, MESHES, ROOT, assemble, chain_spec, validate_glb, validator
+from tests.helpers import CHAIN, MESHES, ROOT, assemble, validate_glb, validator
 
 
 def ports_of(stem):
@@ -18,8 +18,8 @@ def world(pose, port):
     return pose[:3, :3] @ port["origin"] + pose[:3, 3], pose[:3, :3] @ np.array(port["axis"])
 
 
-def test_a_run_converges_and_its_poses_satisfy_the_mates(tmp_path):
-    spec = chain_spec(tmp_path)
+def test_a_run_converges_and_its_poses_satisfy_the_mates(tmp_path, spec_file):
+    spec = spec_file()
     status, out, err = assemble("run", spec, "-o", tmp_path / "out")
     assert status == 0, err
     assert "underconstrained" in out and "worst constraint" in out
@@ -47,14 +47,14 @@ def test_a_run_converges_and_its_poses_satisfy_the_mates(tmp_path):
     assert report["dof"] == {"bend": 0, "spool": 1}
 
 
-def test_json_prints_the_report(tmp_path):
-    status, out, _ = assemble("run", chain_spec(tmp_path), "-o", tmp_path / "o", "--json")
+def test_json_prints_the_report(tmp_path, spec_file):
+    status, out, _ = assemble("run", spec_file(), "-o", tmp_path / "o", "--json")
     assert status == 0
     assert json.loads(out)["status"] == "underconstrained"  # the spool's roll is free
 
 
-def test_glb_reloads_with_the_same_nodes_and_transforms(tmp_path):
-    assemble("run", chain_spec(tmp_path), "-o", tmp_path / "out")
+def test_glb_reloads_with_the_same_nodes_and_transforms(tmp_path, spec_file):
+    assemble("run", spec_file(), "-o", tmp_path / "out")
     poses = json.loads((tmp_path / "out" / "poses.json").read_text())
     scene = trimesh.load(tmp_path / "out" / "assembly.glb", force="scene")
     for name, pose in poses.items():
@@ -63,24 +63,24 @@ def test_glb_reloads_with_the_same_nodes_and_transforms(tmp_path):
         assert len(scene.geometry[geometry].faces) > 0
 
 
-def test_glb_passes_the_khronos_validator(tmp_path):
+def test_glb_passes_the_khronos_validator(tmp_path, spec_file):
     found = validator()
     if found is None:
         if os.environ.get("CI"):
             pytest.fail("gltf-validator is not installed; .ci/run installs it")
         pytest.skip("gltf-validator (npm) not installed")
-    assemble("run", chain_spec(tmp_path), "-o", tmp_path / "out")
+    assemble("run", spec_file(), "-o", tmp_path / "out")
     done, report = validate_glb(tmp_path / "out" / "assembly.glb")
     assert done.returncode == 0, done.stdout + done.stderr
     assert report["issues"]["numErrors"] == 0
 
 
-def test_check_reports_the_freedoms_of_an_under_constrained_spec(tmp_path):
+def test_check_reports_the_freedoms_of_an_under_constrained_spec(tmp_path, spec_file):
     text = (
         CHAIN.split("[[constraints]]")[0] + '[[constraints]]\ntype = "point_to_point"\n'
         'a = "base.outlet"\nb = "bend.inlet"\n'
     )
-    status, out, err = assemble("check", chain_spec(tmp_path, text))
+    status, out, err = assemble("check", spec_file(text))
     assert status == 0, err
     assert "9 degrees of freedom left" in out
     assert "bend: 3 free: 3 rotations" in out
@@ -88,10 +88,8 @@ def test_check_reports_the_freedoms_of_an_under_constrained_spec(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_render_and_animate_write_pictures(tmp_path):
-    status, _, err = assemble(
-        "run", chain_spec(tmp_path), "-o", tmp_path / "out", "--render", "--animate"
-    )
+def test_render_and_animate_write_pictures(tmp_path, spec_file):
+    status, _, err = assemble("run", spec_file(), "-o", tmp_path / "out", "--render", "--animate")
     assert status == 0, err
     png = trimesh.util.wrap_as_stream((tmp_path / "out" / "assembly.png").read_bytes())
     assert png.read(8) == b"\x89PNG\r\n\x1a\n"
@@ -100,19 +98,19 @@ def test_render_and_animate_write_pictures(tmp_path):
     assert status == 0 and (tmp_path / "out" / "view.png").is_file()
 
 
-def test_a_conflicting_spec_exits_with_status_1(tmp_path):
+def test_a_conflicting_spec_exits_with_status_1(tmp_path, spec_file):
     text = (
         CHAIN + '\n[[constraints]]\ntype = "point_to_fixed"\npoint = "spool.outlet"\n'
         "target = [0.0, 0.0, 0.0]\n"
     )
-    status, out, _ = assemble("run", chain_spec(tmp_path, text), "-o", tmp_path / "out")
+    status, out, _ = assemble("run", spec_file(text), "-o", tmp_path / "out")
     assert status == 1
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["status"] in ("conflicting", "not_converged")
     assert not all(c["satisfied"] for c in report["constraints"])
 
 
-def test_a_fit_constraint_mixes_with_mates_in_a_spec(tmp_path):
+def test_a_fit_constraint_mixes_with_mates_in_a_spec(tmp_path, spec_file):
     text = """
 [solver]
 tolerance = 1e-16
@@ -143,7 +141,7 @@ type = "mate"
 a = "copy.outlet"
 b = "spool.inlet"
 """
-    status, _, err = assemble("run", chain_spec(tmp_path, text), "-o", tmp_path / "out")
+    status, _, err = assemble("run", spec_file(text), "-o", tmp_path / "out")
     assert status == 0, err
     poses = json.loads((tmp_path / "out" / "poses.json").read_text())
     np.testing.assert_allclose(poses["copy"], np.eye(4), atol=1e-6)
@@ -201,7 +199,7 @@ def test_check_says_where_a_rough_start_leaves_redundancy_unsearched(tmp_path):
     assert report["redundant"] == [] and report["redundancy_complete"]
 
 
-def test_a_spec_whose_parts_are_all_fixed_checks_and_runs(tmp_path):
+def test_a_spec_whose_parts_are_all_fixed_checks_and_runs(tmp_path, spec_file):
     text = """
 [parts.a]
 mesh = "{pipe}"
@@ -217,7 +215,7 @@ type = "mate"
 a = "a.outlet"
 b = "b.inlet"
 """
-    spec = chain_spec(tmp_path, text)
+    spec = spec_file(text)
     status, out, err = assemble("check", spec)
     assert status == 0, err
     assert "0 unknowns" in out and "0 degrees of freedom left" in out

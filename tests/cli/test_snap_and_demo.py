@@ -3,7 +3,7 @@ import json
 import numpy as np
 
 from assembly.spec import load_spec
-from tests.helpers import MESHES, assemble, chain_spec
+from tests.helpers import MESHES, assemble
 
 
 def mate_pairs(constraints):
@@ -49,7 +49,7 @@ def test_snap_distance_too_small_finds_nothing():
     assert len(snap_mates(spec, 40.0)) == 25
 
 
-def test_auto_ports_in_a_spec(tmp_path):
+def test_auto_ports_in_a_spec(tmp_path, spec_file):
     text = """
 [parts.a]
 mesh = "{pipe}"
@@ -66,7 +66,7 @@ type = "mate"
 a = "a.end1"
 b = "b.end0"
 """
-    status, out, err = assemble("run", chain_spec(tmp_path, text), "-o", tmp_path / "out")
+    status, out, err = assemble("run", spec_file(text), "-o", tmp_path / "out")
     assert status == 0, err
     poses = json.loads((tmp_path / "out" / "poses.json").read_text())
     np.testing.assert_allclose(np.asarray(poses["b"])[:3, 3], [0.0, 0.0, 250.0], atol=1e-6)

@@ -2,7 +2,7 @@
 
 import pytest
 
-from tests.helpers import CHAIN, assemble, chain_spec
+from tests.helpers import CHAIN, assemble
 
 
 def replace(old, new, count=1):
@@ -64,11 +64,11 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_bad_input_gives_one_line_and_status_2(tmp_path, case):
+def test_bad_input_gives_one_line_and_status_2(tmp_path, spec_file, case):
     text, expected = CASES[case]
     (tmp_path / "corrupt.stl").write_bytes(b"solid x\nfacet normal 0 0 1 garbage\n\x00\x01\x02")
     (tmp_path / "empty.obj").write_text("# nothing\nv 0 0 0\nv 1 0 0\n")
-    spec = chain_spec(tmp_path, text)
+    spec = spec_file(text)
     status, out, err = assemble("run", spec, "-o", tmp_path / "out")
     assert status == 2
     lines = err.strip().splitlines()
@@ -79,17 +79,17 @@ def test_bad_input_gives_one_line_and_status_2(tmp_path, case):
     assert not (tmp_path / "out").exists()
 
 
-def test_a_bad_method_on_the_command_line_names_the_option(tmp_path):
+def test_a_bad_method_on_the_command_line_names_the_option(tmp_path, spec_file):
     status, _, err = assemble(
-        "run", chain_spec(tmp_path), "--method", "nlopt:LD_SLSQPP", "-o", tmp_path / "out"
+        "run", spec_file(), "--method", "nlopt:LD_SLSQPP", "-o", tmp_path / "out"
     )
     assert status == 2
     assert "--method: unknown nlopt algorithm 'LD_SLSQPP'; did you mean nlopt:LD_SLSQP?" in err
     assert not (tmp_path / "out").exists()
 
 
-def test_the_spec_file_is_not_modified(tmp_path):
-    spec = chain_spec(tmp_path)
+def test_the_spec_file_is_not_modified(tmp_path, spec_file):
+    spec = spec_file()
     before = spec.read_bytes()
     assemble("run", spec, "-o", tmp_path / "out")
     assert spec.read_bytes() == before

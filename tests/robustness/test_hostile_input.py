@@ -64,10 +64,10 @@ def hostile_files(folder):
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_hostile_input_gives_one_line_and_status_2(tmp_path, case):
+def test_hostile_input_gives_one_line_and_status_2(tmp_path, spec_file, case):
     text, expected = CASES[case]
     hostile_files(tmp_path)
-    spec = chain_spec(tmp_path, text)
+    spec = spec_file(text)
     status, err = run_in_process(["run", spec, "-o", tmp_path / "out"])
     assert status == 2, err
     lines = err.strip().splitlines()
@@ -102,8 +102,8 @@ def test_a_nul_byte_in_a_path_on_the_command_line_gives_one_line(tmp_path, capsy
 
 
 @pytest.mark.parametrize("kind", ["file", "below a file", "read-only"])
-def test_an_output_folder_that_cannot_be_written_gives_one_line(tmp_path, kind):
-    spec = chain_spec(tmp_path, CHAIN)
+def test_an_output_folder_that_cannot_be_written_gives_one_line(tmp_path, spec_file, kind):
+    spec = spec_file(CHAIN)
     (tmp_path / "taken").write_text("a file\n")
     out = {"file": tmp_path / "taken", "below a file": tmp_path / "taken" / "out"}.get(kind)
     if kind == "read-only":
@@ -117,8 +117,8 @@ def test_an_output_folder_that_cannot_be_written_gives_one_line(tmp_path, kind):
     assert (tmp_path / "taken").read_text() == "a file\n"
 
 
-def test_an_output_folder_holding_the_spec_is_refused(tmp_path):
-    spec = chain_spec(tmp_path, CHAIN)
+def test_an_output_folder_holding_the_spec_is_refused(tmp_path, spec_file):
+    spec = spec_file(CHAIN)
     before = spec.read_bytes()
     status, _, err = assemble("run", spec, "-o", spec.parent)
     assert status == 0, err
@@ -233,8 +233,8 @@ def test_max_seconds_stops_a_slow_global_method_with_its_outputs(tmp_path):
 
 
 @pytest.mark.parametrize("method", ["newton", "sd", "cg", "sqp", "nlopt:LD_LBFGS"])
-def test_the_same_spec_run_twice_gives_the_same_poses_byte_for_byte(tmp_path, method):
-    spec = chain_spec(tmp_path, CHAIN)
+def test_the_same_spec_run_twice_gives_the_same_poses_byte_for_byte(tmp_path, spec_file, method):
+    spec = spec_file(CHAIN)
     found = []
     for k in range(2):
         out = tmp_path / f"out{k}"
@@ -253,8 +253,8 @@ def test_a_fit_with_its_default_seed_gives_the_same_pose_byte_for_byte(tmp_path)
     assert found[0] == found[1]
 
 
-def test_a_folder_another_run_writes_into_is_refused(tmp_path):
-    spec = chain_spec(tmp_path, CHAIN)
+def test_a_folder_another_run_writes_into_is_refused(tmp_path, spec_file):
+    spec = spec_file(CHAIN)
     (tmp_path / "out").mkdir()
     holder = subprocess.Popen(  # another run, holding the folder
         [
@@ -279,8 +279,8 @@ def test_a_folder_another_run_writes_into_is_refused(tmp_path):
     assert status == 0, err
 
 
-def test_an_empty_output_name_and_a_bad_snap_are_refused(tmp_path):
-    spec = chain_spec(tmp_path, CHAIN)
+def test_an_empty_output_name_and_a_bad_snap_are_refused(tmp_path, spec_file):
+    spec = spec_file(CHAIN)
     for argv in (["-o", ""], ["--snap", "nan", "-o", "a"], ["--snap", "inf", "-o", "b"]):
         status, err = run_in_process(["run", spec, *argv])
         assert status == 2 and err.count("\n") == 1, (argv, err)
@@ -288,8 +288,8 @@ def test_an_empty_output_name_and_a_bad_snap_are_refused(tmp_path):
 
 
 @pytest.mark.parametrize("damage", ["poses not json", "nan pose", "truncated glb"])
-def test_view_of_a_damaged_output_folder_gives_one_line(tmp_path, damage):
-    spec = chain_spec(tmp_path, CHAIN)
+def test_view_of_a_damaged_output_folder_gives_one_line(tmp_path, spec_file, damage):
+    spec = spec_file(CHAIN)
     out = tmp_path / "out"
     assert run_in_process(["run", spec, "-o", out])[0] == 0
     if damage == "poses not json":
@@ -318,8 +318,8 @@ def test_a_flight_past_ten_thousand_samples_is_refused(tmp_path, samples, shown)
     assert not (tmp_path / "out").exists()
 
 
-def test_motion_of_a_run_folder_into_that_folder_is_refused(tmp_path):
-    spec = chain_spec(tmp_path, CHAIN)
+def test_motion_of_a_run_folder_into_that_folder_is_refused(tmp_path, spec_file):
+    spec = spec_file(CHAIN)
     assert run_in_process(["run", spec, "-o", tmp_path / "out"])[0] == 0
     before = (tmp_path / "out" / "poses.json").read_bytes()
     status, err = run_in_process(["motion", tmp_path / "out", "-o", tmp_path / "out"])

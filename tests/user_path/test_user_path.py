@@ -20,7 +20,7 @@ from assembly.fitting.fit import (
 )
 from assembly.fitting.scans import Cloud, load_surface
 from energies.terms import AxisParallel, Mate
-from tests.helpers import MESHES, REAL, ROOT, assemble, chain_spec
+from tests.helpers import MESHES, REAL, ROOT, assemble
 
 
 def scan_of(mesh, count, noise, seed):
@@ -158,11 +158,11 @@ def test_a_spacetime_time_between_samples_is_met_there(tmp_path):
     np.testing.assert_allclose(at, [1.0, 0.0, 0.0], atol=1e-9)
 
 
-def test_a_reused_output_folder_holds_only_the_last_run(tmp_path):
+def test_a_reused_output_folder_holds_only_the_last_run(tmp_path, spec_file):
     out = tmp_path / "out"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    status, _, err = assemble("run", chain_spec(tmp_path), "-o", out)
+    status, _, err = assemble("run", spec_file(), "-o", out)
     assert status == 0, err
     path = tmp_path / "flight.toml"
     path.write_text(SPACETIME.format(samples=41, time=1.0))
@@ -175,9 +175,9 @@ def test_a_reused_output_folder_holds_only_the_last_run(tmp_path):
     assert (out / "view.png").is_file() and "spacetime" in (out / "report.json").read_text()
 
 
-def test_an_output_path_below_a_file_is_refused(tmp_path):
+def test_an_output_path_below_a_file_is_refused(tmp_path, spec_file):
     (tmp_path / "taken").write_text("")
-    status, out, err = assemble("run", chain_spec(tmp_path), "-o", tmp_path / "taken" / "out")
+    status, out, err = assemble("run", spec_file(), "-o", tmp_path / "taken" / "out")
     assert status == 2 and err.startswith("error: ") and err.count("\n") == 1
     assert "taken" in err
 
@@ -197,8 +197,8 @@ rotation = [0.0, 88.0, 0.0]
 """
 
 
-def test_a_snapped_planar_run_stays_planar(tmp_path):
-    path = chain_spec(tmp_path, PLANAR)
+def test_a_snapped_planar_run_stays_planar(tmp_path, spec_file):
+    path = spec_file(PLANAR)
     status, out, err = assemble("run", path, "-o", tmp_path / "out", "--snap", 30)
     assert status == 0, out + err
     report = json.loads((tmp_path / "out" / "report.json").read_text())
@@ -211,8 +211,8 @@ def test_a_snapped_planar_run_stays_planar(tmp_path):
         assert abs(poses[name][1][3]) < 1e-6
 
 
-def test_a_snap_that_leaves_a_part_unconnected_exits_1(tmp_path):
-    path = chain_spec(tmp_path, PLANAR.replace("[80.0, -3.0, 330.0]", "[900.0, 0.0, 0.0]"))
+def test_a_snap_that_leaves_a_part_unconnected_exits_1(tmp_path, spec_file):
+    path = spec_file(PLANAR.replace("[80.0, -3.0, 330.0]", "[900.0, 0.0, 0.0]"))
     status, out, err = assemble("run", path, "-o", tmp_path / "out", "--snap", 30)
     assert status == 1, out + err
     report = json.loads((tmp_path / "out" / "report.json").read_text())
@@ -221,8 +221,8 @@ def test_a_snap_that_leaves_a_part_unconnected_exits_1(tmp_path):
 
 
 @pytest.mark.parametrize("distance", ["-3", "nan"])
-def test_a_negative_or_nan_snap_is_refused(tmp_path, distance):
-    status, _, err = assemble("run", chain_spec(tmp_path), "-o", tmp_path / "o", "--snap", distance)
+def test_a_negative_or_nan_snap_is_refused(tmp_path, spec_file, distance):
+    status, _, err = assemble("run", spec_file(), "-o", tmp_path / "o", "--snap", distance)
     assert status == 2 and "--snap" in err and not (tmp_path / "o").exists()
 
 
@@ -246,11 +246,11 @@ twist = 0
 """
 
 
-def test_an_inch_part_mates_into_a_millimetre_assembly(tmp_path):
+def test_an_inch_part_mates_into_a_millimetre_assembly(tmp_path, spec_file):
     small = trimesh.creation.cylinder(radius=1.0, height=2.0)
     small.apply_translation([0.0, 0.0, 1.0])  # inches, from z = 0 to 2
     small.export(tmp_path / "small.stl")
-    path = chain_spec(tmp_path, INCH)
+    path = spec_file(INCH)
     status, out, err = assemble("run", path, "-o", tmp_path / "out")
     assert status == 0, out + err
     pose = np.asarray(json.loads((tmp_path / "out" / "poses.json").read_text())["small"])
@@ -262,10 +262,10 @@ def test_an_inch_part_mates_into_a_millimetre_assembly(tmp_path):
     np.testing.assert_allclose(extent, [50.8, 50.8, 50.8], rtol=1e-3)
 
 
-def test_part_units_need_the_assembly_units(tmp_path):
+def test_part_units_need_the_assembly_units(tmp_path, spec_file):
     small = trimesh.creation.box([1.0, 1.0, 1.0])
     small.export(tmp_path / "small.stl")
-    path = chain_spec(tmp_path, INCH.replace('units = "mm"\n', ""))
+    path = spec_file(INCH.replace('units = "mm"\n', ""))
     status, _, err = assemble("check", path)
     assert status == 2 and "parts.small.units" in err
 
@@ -281,8 +281,8 @@ def test_check_lists_features_and_freedoms_that_add_up(tmp_path):
     assert counted + sliding == total
 
 
-def test_a_run_names_the_free_rolls(tmp_path):
-    status, out, err = assemble("run", chain_spec(tmp_path), "-o", tmp_path / "out")
+def test_a_run_names_the_free_rolls(tmp_path, spec_file):
+    status, out, err = assemble("run", spec_file(), "-o", tmp_path / "out")
     assert status == 0, err
     assert "1 free roll (mates without twist): bend.outlet-spool.inlet" in out
     report = json.loads((tmp_path / "out" / "report.json").read_text())
@@ -396,8 +396,8 @@ def test_an_inlier_distance_that_counts_nothing_or_everything_is_refused(tmp_pat
     assert status == 2 and "--inlier-distance" in err and not (tmp_path / "o").exists()
 
 
-def test_a_free_roll_is_named_whatever_the_order_of_the_parts(tmp_path):
-    text = chain_spec(tmp_path).read_text()
+def test_a_free_roll_is_named_whatever_the_order_of_the_parts(tmp_path, spec_file):
+    text = spec_file().read_text()
     bend = text[text.index("[parts.bend]") : text.index("[parts.spool]")]
     spool = text[text.index("[parts.spool]") : text.index("[[constraints]]")]
     swapped = text.replace(bend + spool, spool + bend)
@@ -431,8 +431,8 @@ twist = 0
 """
 
 
-def test_parts_mated_only_to_each_other_are_unconnected(tmp_path):
-    status, out, err = assemble("run", chain_spec(tmp_path, ISLAND), "-o", tmp_path / "out")
+def test_parts_mated_only_to_each_other_are_unconnected(tmp_path, spec_file):
+    status, out, err = assemble("run", spec_file(ISLAND), "-o", tmp_path / "out")
     assert status == 1, out + err
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["status"] == "unconnected" and report["unconnected"] == ["bend", "spool"]

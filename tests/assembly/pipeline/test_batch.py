@@ -183,10 +183,12 @@ def test_the_workers_a_batch_starts_run_without_the_profiler_and_trimming():
         assert client.submit(worker_settings).result() == (None, False)
 
 
-def test_a_job_runs_its_pipeline_in_place_printing_nothing(tmp_path, monkeypatch, capsys):
+def test_a_job_runs_its_pipeline_in_place_printing_nothing(
+    tmp_path, spec_file, monkeypatch, capsys
+):
     from assembly.pipeline.batch import run_job
 
-    spec = chain_spec(tmp_path)
+    spec = spec_file()
 
     def refused(path):
         raise AssertionError(f"a job changed folder to {path}")

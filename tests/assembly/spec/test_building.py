@@ -9,7 +9,7 @@ from assembly.cli import main as cli
 from assembly.solvers import solve
 from assembly.spec import build_problem, building, load_spec
 from energies.registry import ENERGIES, EnergyType, Key
-from tests.helpers import MESHES, chain_spec
+from tests.helpers import MESHES
 
 
 def one_term_each(monkeypatch, spec):
@@ -101,7 +101,7 @@ def height(monkeypatch):
     return entry
 
 
-def test_a_new_energy_is_one_registry_entry_and_works_from_a_spec(tmp_path, height):
+def test_a_new_energy_is_one_registry_entry_and_works_from_a_spec(tmp_path, spec_file, height):
     text = """
 [solver]
 tolerance = 1e-16
@@ -130,7 +130,7 @@ type = "height"
 point = "spool.outlet"
 value = 350.0
 """
-    spec = chain_spec(tmp_path, text)
+    spec = spec_file(text)
     assert cli.main(["run", str(spec), "-o", str(tmp_path / "out")]) == 0
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert [c["type"] for c in report["constraints"]] == ["mate", "height", "height"]
@@ -141,9 +141,9 @@ value = 350.0
     assert np.asarray(poses["spool"])[2, 3] == pytest.approx(250.0, abs=1e-6)
 
 
-def test_a_new_energy_keeps_the_checks_of_its_keys(tmp_path, height, capsys):
+def test_a_new_energy_keeps_the_checks_of_its_keys(tmp_path, spec_file, height, capsys):
     text = '[parts.base]\nmesh = "{pipe}"\n\n[[constraints]]\ntype = "height"\npoint = "base.top"\n'
-    spec = chain_spec(tmp_path, text)
+    spec = spec_file(text)
     assert cli.main(["check", str(spec)]) == 2
     assert "constraints[0]: height needs value" in capsys.readouterr().err
     spec.write_text(spec.read_text() + "value = 1.0\n")

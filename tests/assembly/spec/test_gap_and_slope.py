@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from tests.helpers import assemble, chain_spec
+from tests.helpers import assemble
 
 GAP = """
 [solver]
@@ -47,8 +47,8 @@ def poses_of(folder):
     return {k: np.asarray(v) for k, v in json.loads((folder / "poses.json").read_text()).items()}
 
 
-def test_a_mate_gap_leaves_the_origins_that_far_apart_along_the_axis(tmp_path):
-    status, out, err = assemble("run", chain_spec(tmp_path, GAP), "-o", tmp_path / "out")
+def test_a_mate_gap_leaves_the_origins_that_far_apart_along_the_axis(tmp_path, spec_file):
+    status, out, err = assemble("run", spec_file(GAP), "-o", tmp_path / "out")
     assert status == 0, out + err
     spool = poses_of(tmp_path / "out")["spool"]
     np.testing.assert_allclose(spool[:3, 3], [0.0, 0.0, 253.2], atol=1e-6)  # outlet at z = 250
@@ -56,15 +56,15 @@ def test_a_mate_gap_leaves_the_origins_that_far_apart_along_the_axis(tmp_path):
 
 
 @pytest.mark.parametrize("grade", [1.0, 2.5])
-def test_a_slope_makes_the_run_fall_at_its_grade(tmp_path, grade):
-    path = chain_spec(tmp_path, SLOPE.replace("{grade}", str(grade)))
+def test_a_slope_makes_the_run_fall_at_its_grade(tmp_path, spec_file, grade):
+    path = spec_file(SLOPE.replace("{grade}", str(grade)))
     status, out, err = assemble("run", path, "-o", tmp_path / "out")
     assert status == 0, out + err
     axis = poses_of(tmp_path / "out")["drain"][:3, :3] @ [0.0, 0.0, 1.0]
     assert axis[2] == pytest.approx(-np.sin(np.arctan(grade / 100.0)), abs=1e-6)
 
 
-def test_a_slope_with_a_zero_normal_is_refused(tmp_path):
-    path = chain_spec(tmp_path, SLOPE.replace("{grade}", "1.0") + "normal = [0, 0, 0]\n")
+def test_a_slope_with_a_zero_normal_is_refused(tmp_path, spec_file):
+    path = spec_file(SLOPE.replace("{grade}", "1.0") + "normal = [0, 0, 0]\n")
     status, _, err = assemble("check", path)
     assert status == 2 and "constraints[1].normal" in err and err.count("\n") == 1
