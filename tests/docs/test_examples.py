@@ -20,6 +20,11 @@ lines, none included. Timings and other figures that vary from run to run are wr
 Every command must exit 0; a page shows another exit status by ending the command with
 ``; echo "exit $?"``, whose line is then part of the output.
 
+Two kinds of progress line appear only where the machine is slow enough: a stage that took
+over a second (``counted the freedoms: 1.3 s``) and a long solve's iterations
+(``  iteration 12: energy ...  gradient ...``). They are left out on both sides before the
+comparison, so a page may show them or not.
+
 Blocks that are not run use another fence type: ``sh`` for the quick start's
 ``pip install -e ".[test]"`` (which CI itself runs), the whole test suite and the
 benchmarks (minutes each); ``toml`` and ``python`` for fragments.
@@ -39,6 +44,10 @@ PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 LINKED = ("meshes", "scripts")  # linked into the folder the commands run in
 TIMEOUT = 300  # seconds one command may take
 ANY_LINES = "..."
+# a stage over a second, or a long solve's iteration; a page may write ``...`` for a figure
+PROGRESS = re.compile(
+    r"[^\s:][^:]*: (\d+\.\d|\.\.\.) s|  iteration (\d+|\.\.\.): energy \S+  gradient \S+"
+)
 
 FENCE = re.compile(r"^(?P<indent>\s*)(?P<fence>`{3,}|~{3,})\s*(?P<info>[^`\s]*)")
 HEREDOC = re.compile(r"<<-?\s*(['\"]?)(?P<word>[A-Za-z_]\w*)\1")
@@ -138,9 +147,16 @@ def line_pattern(expected):
     return re.compile(".*".join(re.escape(piece) for piece in expected.split("...")))
 
 
+def without_progress(lines):
+    """The lines less those of ``PROGRESS``, which only a slow enough run prints."""
+    return [line for line in lines if not PROGRESS.fullmatch(line)]
+
+
 def matches(expected, actual):
     """Whether the ``actual`` lines are the ``expected`` ones, in order and all of them;
-    an expected line of only ``...`` stands for any number of lines."""
+    an expected line of only ``...`` stands for any number of lines. Progress lines
+    (``PROGRESS``) on either side are left out."""
+    expected, actual = without_progress(expected), without_progress(actual)
     patterns = [None if line.strip() == ANY_LINES else line_pattern(line) for line in expected]
     reached = {0}  # the actual lines matched so far, for each way through the expected ones
     for pattern in patterns:
@@ -253,6 +269,17 @@ def test_a_line_of_dots_stands_for_any_number_of_lines():
     assert not matches(["first", "...", "last"], ["first", "x", "y"])
     assert matches(["...", "b", "...", "b"], ["b", "b", "b"])
     assert not matches(["...", "c", "..."], ["a", "b"])
+
+
+def test_progress_lines_are_left_out_on_both_sides():
+    shown = ["solved", "wrote out/"]
+    printed = ["read a.toml: 1.2 s", "  iteration 4: energy 1.000e+00  gradient 2.00e-01"]
+    assert matches(
+        shown, [printed[0], "solved", printed[1], "counted the freedoms: 3.0 s", "wrote out/"]
+    )
+    assert matches(["counted the freedoms: ... s", *shown], shown)
+    assert not matches(shown, ["solved", "wrote out/: done", "wrote out/"])
+    assert not matches(shown, ["solved in 1.2 s", "wrote out/"])
 
 
 def test_a_terminal_overwrites_at_a_carriage_return():
