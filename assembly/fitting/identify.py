@@ -163,7 +163,7 @@ def identify(
     parts = [derived(mesh, described_part) for mesh in meshes]
     chosen = candidates(described_scan(points), parts, screens)
     tell = on_stage or (lambda line: None)
-    tell(f"described {len(library)} library parts, {time.perf_counter() - began:.1f} s")
+    tell(f"described {len(library)} library parts")
     screened = []
     for index in chosen:
         mesh = meshes[index]
@@ -178,7 +178,7 @@ def identify(
                 "coverage": coverage(parts[index].points, pose, points, near),
             }
         )
-    tell(f"screened {len(chosen)} parts, {time.perf_counter() - began:.1f} s")
+    tell(f"screened {len(chosen)} of {len(library)} parts")
     results = []
     for entry in ranked(screened)[0][:fits]:
         mesh = meshes[entry["index"]]
@@ -198,7 +198,7 @@ def identify(
                 "status": result.status,
             }
         )
-        tell(f"fitted {results[-1]['part']}, {time.perf_counter() - began:.1f} s")
+        tell(f"fitted {results[-1]['part']}")
     results, alike = ranked(results)
     status = "unknown"
     if results and results[0]["inliers"] >= min_inliers:

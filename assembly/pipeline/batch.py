@@ -30,7 +30,7 @@ from assembly.pipeline.arguments import INPUTS, check_output
 from assembly.pipeline.failures import failure
 from assembly.pipeline.jobs import PIPELINES, outcome_of
 from assembly.pipeline.options import checked_positive
-from assembly.pipeline.progress import SILENT, Progress
+from assembly.pipeline.progress import SILENT, Progress, steps
 from assembly.pipeline.summary import LISTED, Summary
 from assembly.spec.checker import Checker, read_toml, show
 from assembly.spec.kinds import check_kind
@@ -204,14 +204,12 @@ def run_batch(
             client.submit(run_job, job, str(manifest.parent), str(out), key=f"job-{job['name']}")
             for job in pending
         ]
+        tell = steps(progress)
         for future in as_completed(futures):
             record = future.result()
             append(results, record)
             records.append(record)
-            progress.line(
-                f"  {len(records)} of {len(pending)}: {record['job']} {record['status']}, "
-                f"{record['seconds']:.1f} s"
-            )
+            tell(f"job {record['job']} ({len(records)} of {len(pending)}), {record['status']}")
     finally:
         client.close()
         if cluster is not None:

@@ -11,7 +11,7 @@ from assembly.io.reports import report_json
 from assembly.pipeline.fit import surface_file
 from assembly.pipeline.options import checked_positive, checked_samples
 from assembly.pipeline.outputs import written
-from assembly.pipeline.progress import SILENT, Progress
+from assembly.pipeline.progress import SILENT, Progress, steps
 from assembly.pipeline.summary import Summary
 
 DEFAULT_CANDIDATES = 3
@@ -46,7 +46,7 @@ def identify_scan(
         library,
         k,
         samples,
-        on_stage=lambda line: progress.line(f"  {line}"),
+        on_stage=steps(progress),
     )
     report.update(scan=str(scan_path), library_path=str(library_path))
     report["files"] = {

@@ -20,11 +20,12 @@ from assembly.io.reports import report_json
 from assembly.pipeline import pictures
 from assembly.pipeline.options import checked_positive, checked_seconds
 from assembly.pipeline.outputs import written
-from assembly.pipeline.progress import SILENT, Progress, stage
+from assembly.pipeline.progress import SILENT, Progress, stage, steps
 from assembly.pipeline.run import prepare, solve
-from assembly.pipeline.summary import LISTED, Summary
+from assembly.pipeline.summary import LISTED, Summary, plural
 
 GIF_FRAMES_PER_FLIGHT = 6
+DIRECTION_PLACES = 3  # decimals of a flight's unit direction in the summary
 GIF_FRAMES_MORE = 12
 GIF_FRAMES_MOST = 240
 
@@ -80,7 +81,7 @@ def motion_lines(report: dict) -> list[str]:
     """What ``motion`` prints: its status, the smallest clearance, each flight."""
     parts = report["parts"]
     lines = [
-        f"{report['name']}: motion {report['status']}, {len(parts)} parts flown in "
+        f"{report['name']}: motion {report['status']}, {plural(len(parts), 'part')} flown in "
         f"{report['seconds']:.1f} s" + (f"; {report['message']}" if "message" in report else ""),
     ]
     if parts:
@@ -90,7 +91,7 @@ def motion_lines(report: dict) -> list[str]:
             f"interpolation's {min(p['straight_clearance'] for p in parts):.3g} mm"
         )
     for entry in parts[:LISTED]:
-        direction = ", ".join(f"{v:.2g}" for v in entry["direction"])
+        direction = ", ".join(f"{round(v, DIRECTION_PLACES) + 0.0:g}" for v in entry["direction"])
         lines.append(
             f"  {entry['order'] + 1}. {entry['part']}: in along ({direction}), effort "
             f"{entry['effort']:.3g} N^2 s, clearance {entry['clearance']:.3g} mm, {entry['status']}"
@@ -126,11 +127,10 @@ def fly_in(
     else:
         assembled = solved_spec(source, from_layout, seconds, progress)
 
+    tell = steps(progress)
+
     def flown(flight: Flight, total: int) -> None:
-        progress.line(
-            f"  flew {flight.part} ({flight.order + 1} of {total}): {flight.status}, "
-            f"{flight.seconds:.1f} s"
-        )
+        tell(f"flew {flight.part} ({flight.order + 1} of {total}), {flight.status}")
 
     with stage(progress, "planned the motion"):
         motion = plan(

@@ -42,6 +42,19 @@ def stage(progress: Progress, what: str) -> Iterator[None]:
         progress.line(f"{what}: {seconds:.1f} s")
 
 
+def steps(progress: Progress) -> Callable[[str], None]:
+    """A callback for the steps of a long stage: each step ``what`` told as ``what: 2.1 s``
+    (the time since the stage began), once the stage has taken ``STAGE_SECONDS``."""
+    began = time.perf_counter()
+
+    def tell(what: str) -> None:
+        seconds = time.perf_counter() - began
+        if seconds > STAGE_SECONDS:
+            progress.line(f"{what}: {seconds:.1f} s")
+
+    return tell
+
+
 def iterations(progress: Progress) -> Callable[[Iteration], bool]:
     """A solver callback: each iteration's number, energy and gradient, once the solve
     has taken ``STAGE_SECONDS``, at most ``ITERATION_LINES_PER_SECOND`` lines a second.

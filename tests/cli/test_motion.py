@@ -197,10 +197,22 @@ def test_paths_need_five_samples():
         PathProblem(None, np.eye(4), np.eye(4), 1.0, 4)
 
 
-def test_each_flight_is_told_as_it_is_planned_and_its_folder_can_be_viewed(tmp_path):
-    spec = peg_spec(tmp_path)
-    status, output, report = motion(spec, tmp_path / "out")
-    assert status == 0 and "  flew peg (1 of 1): converged, " in output, output
+def test_each_flight_is_told_as_it_is_planned_and_its_folder_can_be_viewed(tmp_path, monkeypatch):
+    from assembly.pipeline import progress
+    from assembly.pipeline.motion import fly_in
+
+    class Kept:
+        lines = []
+
+        def line(self, text):
+            self.lines.append(text)
+
+    monkeypatch.setattr(progress, "STAGE_SECONDS", 0.0)  # every step told, however quick
+    outcome = fly_in(peg_spec(tmp_path), tmp_path / "out", render=False, progress=Kept())
+    assert outcome.summary.status == "converged" and outcome.summary.lines[0].endswith(" s"), (
+        outcome.summary.lines
+    )
+    assert any(line.startswith("flew peg (1 of 1), converged: ") for line in Kept.lines)
     status, out, err = assemble("view", tmp_path / "out")
     assert status == 0 and out == f"no display: wrote {tmp_path / 'out' / 'view.png'}\n", err
     assert Image.open(tmp_path / "out" / "view.png").size == (1280, 960)

@@ -9,7 +9,7 @@ import pytest
 from assembly.core.errors import InputError
 from assembly.core.status import Status
 from assembly.pipeline import check, fit, flight, run
-from assembly.pipeline.progress import stage
+from assembly.pipeline.progress import stage, steps
 from tests.helpers import MESHES
 
 
@@ -76,3 +76,13 @@ def test_a_stage_tells_its_progress_only_past_a_second(monkeypatch):
     with stage(kept, "slow"):
         pass
     assert kept.lines == ["slow: 2.5 s"]
+
+
+def test_steps_are_told_with_their_time_once_the_stage_is_slow(monkeypatch):
+    kept = Kept()
+    clock = iter([10.0, 10.5, 12.0])
+    monkeypatch.setattr("assembly.pipeline.progress.time.perf_counter", lambda: next(clock))
+    tell = steps(kept)
+    tell("screened 1 of 3 parts")
+    tell("fitted elbow_90")
+    assert kept.lines == ["fitted elbow_90: 2.0 s"]
