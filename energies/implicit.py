@@ -23,7 +23,8 @@ import igl
 import numpy as np
 import trimesh
 
-_BARYCENTRIC_TOLERANCE = 1e-9
+from energies.tolerances import ALONG_NORMAL, BARYCENTRIC, MERGE_DISTANCE, ON_SURFACE
+
 _MAX_EDGE = 0.05  # of the diagonal, for the tree
 
 
@@ -31,7 +32,7 @@ def merge_digits(size):
     """Decimal digits to which vertices of a mesh ``size`` across are merged: trimesh's
     8 (an absolute 1e-8), or more for a mesh small enough that 1e-8 would collapse
     it, so that vertices merge only within 1e-8 of its size."""
-    return max(8, int(np.ceil(-np.log10(1e-8 * size))))
+    return max(8, int(np.ceil(-np.log10(MERGE_DISTANCE * size))))
 
 
 _ROUNDED = 2.0**62  # beyond this a coordinate rounded to an integer leaves int64
@@ -113,14 +114,14 @@ class MeshImplicit:
         if self.closed:
             along_normal = np.einsum("ij,ij->i", offset, normal)
             inside = along_normal < 0
-            off_face = np.abs(along_normal) < (1.0 - 1e-6) * distance
+            off_face = np.abs(along_normal) < (1.0 - ALONG_NORMAL) * distance
             if off_face.any():
                 pseudonormal = self._pseudonormal(closest[off_face], face[off_face])
                 inside[off_face] = np.einsum("ij,ij->i", offset[off_face], pseudonormal) < 0
         else:
             inside = self.winding.winding_number(points) > 0.5
         sign = np.where(inside, -1.0, 1.0)
-        on_surface = distance <= 1e-12 * self.scale
+        on_surface = distance <= ON_SURFACE * self.scale
         safe = np.where(on_surface, 1.0, distance)
         gradient = np.where(on_surface[:, None], normal, sign[:, None] * offset / safe[:, None])
         return MeshQuery(sign * distance, gradient, closest, face, normal)
@@ -144,7 +145,7 @@ class MeshImplicit:
         distance = np.sqrt(squared)
         normal = self.face_normals[face]
         sign = np.where(np.einsum("ij,ij->i", offset, normal) < 0, -1.0, 1.0)
-        on_surface = distance <= 1e-12 * self.scale
+        on_surface = distance <= ON_SURFACE * self.scale
         safe = np.where(on_surface, 1.0, distance)
         gradient = np.where(on_surface[:, None], normal, sign[:, None] * offset / safe[:, None])
         return sign * distance, gradient
@@ -157,7 +158,7 @@ class MeshImplicit:
         """
         corners = self.vertices[self.faces[face]]
         bary = _barycentric(closest, corners)
-        near_zero = bary < _BARYCENTRIC_TOLERANCE
+        near_zero = bary < BARYCENTRIC
         zeros = near_zero.sum(axis=1)
         normal = self.face_normals[face].copy()
         on_edge = zeros == 1

@@ -47,6 +47,7 @@ from energies.terms import (
     Slope,
     SurfaceContact,
 )
+from energies.tolerances import MIN_DIRECTION_LENGTH
 
 REQUIRED = object()
 FEATURE_KINDS = ("point", "port", "surface", "direction", "samples", "solid")
@@ -138,7 +139,7 @@ def _check_mate(values):
 
 
 def _check_slope(values):
-    if not np.linalg.norm(values["normal"]) > 1e-12:
+    if not np.linalg.norm(values["normal"]) > MIN_DIRECTION_LENGTH:
         raise Invalid("normal", "a plane's normal must not have zero length")
     return values
 

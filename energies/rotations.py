@@ -22,6 +22,8 @@ cross this API.
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from energies.tolerances import RIGID_ORTHONORMAL, RIGID_RELATIVE, RIGID_ROW, SERIES_ANGLE
+
 POSE_SIZE = 6
 
 
@@ -69,7 +71,7 @@ def left_jacobian(rotation_vectors):
     """
     w = np.asarray(rotation_vectors, dtype=float)
     a = np.linalg.norm(w, axis=-1)[..., None, None]
-    small = a < 1e-4
+    small = a < SERIES_ANGLE
     safe = np.where(small, 1.0, a)
     c1 = np.where(small, 0.5 - a**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
     c2 = np.where(small, 1.0 / 6.0 - a**2 / 120.0, (safe - np.sin(safe)) / safe**3)
@@ -134,9 +136,14 @@ def pose_from_matrix(world_from_part):
     if m.shape != (4, 4):
         raise ValueError(f"a transform is 4x4, got shape {m.shape}")
     rotation = m[:3, :3]
-    if not np.allclose(m[3], [0.0, 0.0, 0.0, 1.0], atol=1e-9):
+    if not np.allclose(m[3], [0.0, 0.0, 0.0, 1.0], atol=RIGID_ROW, rtol=RIGID_RELATIVE):
         raise ValueError("the last row of a rigid transform is [0, 0, 0, 1]")
-    if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6) or np.linalg.det(rotation) < 0:
+    if (
+        not np.allclose(
+            rotation @ rotation.T, np.eye(3), atol=RIGID_ORTHONORMAL, rtol=RIGID_RELATIVE
+        )
+        or np.linalg.det(rotation) < 0
+    ):
         raise ValueError("the upper 3x3 block is not a rotation (orthonormal, det +1)")
     return orthonormalize(rotation), m[:3, 3].copy()
 

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-_TINY = 1e-300
+from energies.tolerances import MIN_DIRECTION_LENGTH, TINY
 
 
 class SurfaceSample(NamedTuple):
@@ -37,7 +37,7 @@ def unit(vector, name="vector"):
     """``vector / |vector|`` as float (3,); raises ValueError for a zero or non-finite one."""
     v = np.asarray(vector, dtype=float).reshape(3)
     length = np.linalg.norm(v)
-    if not np.isfinite(length) or length < 1e-12:
+    if not np.isfinite(length) or length < MIN_DIRECTION_LENGTH:
         raise ValueError(f"{name} must be a non-zero finite 3-vector, got {v.tolist()}")
     return v / length
 
@@ -63,8 +63,8 @@ def _cylindrical(points, origin, axis, e1, e2):
     z = d @ axis
     radial = d - z[:, None] * axis
     rho = np.linalg.norm(radial, axis=1)
-    safe = np.where(rho > _TINY, rho, 1.0)
-    direction = np.where((rho > _TINY)[:, None], radial / safe[:, None], e1)
+    safe = np.where(rho > TINY, rho, 1.0)
+    direction = np.where((rho > TINY)[:, None], radial / safe[:, None], e1)
     return z, rho, direction
 
 
@@ -153,8 +153,8 @@ class Sphere:
     def implicit(self, points):
         d = np.asarray(points, dtype=float) - self.origin
         r = np.linalg.norm(d, axis=1)
-        safe = np.where(r > _TINY, r, 1.0)
-        gradient = np.where((r > _TINY)[:, None], d / safe[:, None], self.axis)
+        safe = np.where(r > TINY, r, 1.0)
+        gradient = np.where((r > TINY)[:, None], d / safe[:, None], self.axis)
         return r - self.radius, gradient
 
     def project(self, points):
@@ -204,8 +204,8 @@ class Torus:
         z, rho, direction = _cylindrical(points, self.origin, self.axis, self.e1, self.e2)
         tube = (rho - self.major_radius)[:, None] * direction + z[:, None] * self.axis
         length = np.linalg.norm(tube, axis=1)
-        safe = np.where(length > _TINY, length, 1.0)
-        gradient = np.where((length > _TINY)[:, None], tube / safe[:, None], direction)
+        safe = np.where(length > TINY, length, 1.0)
+        gradient = np.where((length > TINY)[:, None], tube / safe[:, None], direction)
         return length - self.minor_radius, gradient
 
     def project(self, points):
@@ -247,7 +247,7 @@ class Cone:
         z, rho, direction = _cylindrical(points, self.origin, self.axis, self.e1, self.e2)
         on_generator = z * ca + rho * sa >= 0
         r = np.linalg.norm(d, axis=1)
-        safe = np.where(r > _TINY, r, 1.0)
+        safe = np.where(r > TINY, r, 1.0)
         value = np.where(on_generator, rho * ca - z * sa, r)
         gradient = np.where(
             on_generator[:, None], ca * direction - sa * self.axis, d / safe[:, None]

@@ -25,6 +25,7 @@ import numpy as np
 
 from energies.implicit import MeshImplicit
 from energies.rotations import direction_jacobian, point_jacobian, skew
+from energies.tolerances import MIN_DIRECTION_LENGTH, PARALLEL_SINE
 
 
 class Evaluation(NamedTuple):
@@ -55,7 +56,7 @@ def _unit_rows(array, count, name="axis"):
     """``(count, 3)`` unit rows; raises ValueError where a row is zero or not finite."""
     rows = _rows(array, count)
     length = np.linalg.norm(rows, axis=1, keepdims=True)
-    bad = ~(np.isfinite(length[:, 0]) & (length[:, 0] >= 1e-12))
+    bad = ~(np.isfinite(length[:, 0]) & (length[:, 0] >= MIN_DIRECTION_LENGTH))
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
         raise ValueError(
@@ -252,7 +253,7 @@ class Slope:
 def _perpendicular(vectors, axes):
     v = vectors - np.einsum("ij,ij->i", vectors, axes)[:, None] * axes
     length = np.linalg.norm(v, axis=1, keepdims=True)
-    if np.any(length < 1e-9):
+    if np.any(length < PARALLEL_SINE):
         raise ValueError("an up vector is parallel to its port axis")
     return v / length
 

@@ -48,17 +48,19 @@ from assembly.core.elimination import (
     null_vectors,
     world_depth,
 )
-from assembly.core.redundancy import (
-    DENSE_TOLERANCE,
-    SEARCH_LIMIT,
-    dense_redundant,
-    redundant_instances,
-)
+from assembly.core.redundancy import SEARCH_LIMIT, dense_redundant, redundant_instances
 from energies.rotations import POSE_SIZE
+from energies.tolerances import (
+    DEFAULT_TOLERANCE,
+    DENSE_TOLERANCE,
+    PART_RANK_TOLERANCE,
+    READABLE_AXIS,
+    ROTATION_TOLERANCE,
+    SHOWN_ZERO,
+    TINY,
+    residual_limit,
+)
 
-PART_RANK_TOLERANCE = 1e-6  # singular values of a part's block of the null vectors
-ROTATION_TOLERANCE = 1e-4  # of a freedom's rotation part: a turn about an axis farther
-# than 10,000 part sizes away is a translation
 PROBES = 10  # random null vectors at least; more than the 6 unknowns of a pose
 MAX_PROBES = 128  # null vectors at most: beyond these freedoms, parts' counts may not add up
 DENSE_LIMIT = 2000  # unknowns: up to here a dense SVD of J decides
@@ -176,7 +178,7 @@ class Diagnosis:
 
 
 def _vector(v):
-    x, y, z = (0.0 if abs(c) < 5e-13 else c for c in v.tolist())
+    x, y, z = (0.0 if abs(c) < SHOWN_ZERO else c for c in v.tolist())
     return f"({x:.3g}, {y:.3g}, {z:.3g})"
 
 
@@ -210,7 +212,7 @@ def _readable(basis, rank):
         v = projector[:, :, axis]
         v = v - np.einsum("fij,fj->fi", out, np.einsum("fji,fj->fi", out, v))
         length = np.linalg.norm(v, axis=1)
-        keep = (length > 1e-6) & (count < rank)
+        keep = (length > READABLE_AXIS) & (count < rank)
         out[rows[keep], :, count[keep]] = v[keep] / length[keep, None]
         count += keep
     return out
@@ -265,7 +267,7 @@ def parameter_freedoms(problem, probes, spanned):
     if rows.size == 0:
         return [], 0, probes
     norms = np.linalg.norm(rows, axis=1)
-    largest = max(float(np.abs(probes).max(initial=0.0)), 1e-300)
+    largest = max(float(np.abs(probes).max(initial=0.0)), TINY)
     moved = np.flatnonzero(norms > PART_RANK_TOLERANCE * largest)
     free = np.flatnonzero(problem.parameter_free)
     names = [problem.parameter_name(free[k]) for k in moved]
@@ -280,7 +282,7 @@ def parameter_freedoms(problem, probes, spanned):
 def _orthonormal(vectors):
     """An orthonormal basis ``(n, r)`` of the span of ``vectors (n, k)``."""
     u, singular, _ = np.linalg.svd(vectors, full_matrices=False)
-    return u[:, singular > DENSE_TOLERANCE * max(singular.max(initial=0.0), 1e-300)]
+    return u[:, singular > DENSE_TOLERANCE * max(singular.max(initial=0.0), TINY)]
 
 
 def _first_moved(blocks, order):
@@ -342,7 +344,7 @@ def _sparse(problem, jacobian, owner, count, rng):
     return dof, probes, search
 
 
-def diagnose(problem, state, tolerance=1e-10, rng=None, dense_limit=DENSE_LIMIT):
+def diagnose(problem, state, tolerance=DEFAULT_TOLERANCE, rng=None, dense_limit=DENSE_LIMIT):
     """Freedoms, redundant and conflicting constraints of a problem at a state.
 
     ``tolerance`` is the energy below which a constraint counts as satisfied. Up to
@@ -365,7 +367,7 @@ def diagnose(problem, state, tolerance=1e-10, rng=None, dense_limit=DENSE_LIMIT)
     offsets = np.cumsum([0] + [r.size for r in per_binding])[:-1]
     flat = np.concatenate(per_binding or [np.zeros(0)])
     residuals = flat[offsets[which] + instance] if which.size else flat
-    limit = max(np.sqrt(tolerance), 1e-9)
+    limit = residual_limit(tolerance)
     worst = np.flatnonzero(residuals > limit)
     worst = worst[np.argsort(-residuals[worst], kind="stable")]
     conflicting = [

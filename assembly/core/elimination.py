@@ -8,8 +8,7 @@ import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
 from energies.rotations import POSE_SIZE
-
-LOCAL_TOLERANCE = 1e-10  # pivot over diagonal entry of A below which an unknown is free
+from energies.tolerances import LOCAL_TOLERANCE, PIVOT_LIFT, TINY
 
 
 class NotFactored(RuntimeError):
@@ -105,8 +104,8 @@ def factor(normal, order, block_starts):
     diagonal = permuted.diagonal()
     sizes = np.diff(np.append(block_starts, diagonal.size))
     reference = np.repeat(np.maximum.reduceat(diagonal, block_starts), sizes)
-    tiny = 1e-14 * max(float(diagonal.max(initial=0.0)), 1e-300)
-    floor = np.where(reference > 0, 1e-14 * reference, tiny)  # keeps pivots off zero
+    tiny = PIVOT_LIFT * max(float(diagonal.max(initial=0.0)), TINY)
+    floor = np.where(reference > 0, PIVOT_LIFT * reference, tiny)  # keeps pivots off zero
     lifted = (permuted + sp.diags(floor)).tocsc()
     lu = spla.splu(
         lifted, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}

@@ -16,6 +16,8 @@ from typing import Callable
 
 import numpy as np
 
+from energies.tolerances import BOUND_ROUNDOFF
+
 
 @dataclass(frozen=True)
 class Parameter:
@@ -44,7 +46,9 @@ class Parameter:
             return value
         down = np.floor(value / self.step) * self.step
         choices = np.array([down, down + self.step])
-        inside = choices[(choices >= self.lower - 1e-12) & (choices <= self.upper + 1e-12)]
+        inside = choices[
+            (choices >= self.lower - BOUND_ROUNDOFF) & (choices <= self.upper + BOUND_ROUNDOFF)
+        ]
         if inside.size == 0:
             raise ValueError(f"no multiple of the step of {self.name} lies within its bounds")
         return float(inside[np.argmin(np.abs(inside - value))])

@@ -12,6 +12,7 @@ import trimesh
 from assembly.core.limits import MAX_MAGNITUDE, file_problem
 from energies.implicit import MeshImplicit, merge_close_vertices
 from energies.surfaces import unit
+from energies.tolerances import DEGENERATE_FACE
 
 _DERIVED = {}  # (id(mesh), build) -> (weak reference to the mesh, what build made of it)
 _MESHES = {}  # (content digest, suffix) -> mesh, in the order of their last use
@@ -158,6 +159,6 @@ def checked_mesh(mesh):
     if np.abs(vertices).max() > MAX_MAGNITUDE:
         raise ValueError(f"a vertex coordinate is beyond {MAX_MAGNITUDE:.0e}")
     size = float(np.linalg.norm(np.ptp(vertices, axis=0)))
-    if not (mesh.area_faces > (1e-9 * size) ** 2).any():
+    if not (mesh.area_faces > (DEGENERATE_FACE * size) ** 2).any():
         raise ValueError("every face has zero area")
     return mesh

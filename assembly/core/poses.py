@@ -2,10 +2,8 @@
 
 import numpy as np
 
-from energies.rotations import (
-    orthonormalize,
-    pose_from_matrix,
-)
+from energies.rotations import orthonormalize, pose_from_matrix
+from energies.tolerances import RIGID_ORTHONORMAL, RIGID_RELATIVE, RIGID_ROW
 
 
 def poses_from_matrices(world_from_part):
@@ -23,8 +21,10 @@ def check_rigid(world_from_part):
     m = np.asarray(world_from_part, dtype=float).reshape(-1, 4, 4)
     rotation = m[:, :3, :3]
     last = np.array([0.0, 0.0, 0.0, 1.0])
-    bottom = ~np.all(np.abs(m[:, 3] - last) <= 1e-9 + 1e-5 * last, axis=1)
-    gram = np.abs(rotation @ np.swapaxes(rotation, 1, 2) - np.eye(3)) <= 1e-6 + 1e-5 * np.eye(3)
+    bottom = ~np.all(np.abs(m[:, 3] - last) <= RIGID_ROW + RIGID_RELATIVE * last, axis=1)
+    gram = np.abs(
+        rotation @ np.swapaxes(rotation, 1, 2) - np.eye(3)
+    ) <= RIGID_ORTHONORMAL + RIGID_RELATIVE * np.eye(3)
     bad = bottom | ~np.all(gram, axis=(1, 2)) | ~(np.linalg.det(rotation) >= 0)
     if bad.any():
         first = int(np.argmax(bad))

@@ -27,12 +27,8 @@ import scipy.sparse as sp
 
 from assembly.core.poses import poses_from_matrices
 from assembly.core.sparse_blocks import block_triplets, stacked_csr
-from energies.rotations import (
-    POSE_SIZE,
-    left_jacobian,
-    retract,
-    skew,
-)
+from energies.rotations import POSE_SIZE, left_jacobian, retract, skew
+from energies.tolerances import BOUND_ROUNDOFF
 
 UV_SIZE = 2
 
@@ -577,6 +573,6 @@ def _clipped(values, lower, upper):
     step of ``bound - q`` added to ``q`` may land an ulp off the bound."""
     values = np.clip(values, lower, upper)
     for bound in (lower, upper):
-        near = np.abs(values - bound) <= 1e-12 * np.maximum(1.0, np.abs(bound))
+        near = np.abs(values - bound) <= BOUND_ROUNDOFF * np.maximum(1.0, np.abs(bound))
         values = np.where(near, bound, values)
     return values

@@ -6,12 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from assembly.core.elimination import (
-    LOCAL_TOLERANCE,
-    nullity,
-)
+from assembly.core.elimination import nullity
+from energies.tolerances import DENSE_TOLERANCE, LOCAL_TOLERANCE, TOUCHED_ENTRY
 
-DENSE_TOLERANCE = 1e-8  # of the largest singular value, for the dense SVD
 SEARCH_LIMIT = 64  # factorizations the redundancy search may take
 
 
@@ -59,7 +56,7 @@ def candidates(jacobian, owner, count, blocks):
     entries = jacobian.tocoo()
     largest = np.zeros(jacobian.shape[0])
     np.maximum.at(largest, entries.row, np.abs(entries.data))
-    used = np.abs(entries.data) > 1e-12 * largest[entries.row]
+    used = np.abs(entries.data) > TOUCHED_ENTRY * largest[entries.row]
     instance, block = owner[entries.row[used]], blocks[entries.col[used]]
     first = np.full(blocks.max(initial=-1) + 1, count)
     np.minimum.at(first, block, instance)

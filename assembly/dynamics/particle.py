@@ -35,9 +35,16 @@ import scipy.sparse as sp
 from assembly.core.problem import Constraints
 from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
 from assembly.solvers.sqp import solve_kkt, solve_qp
+from energies.tolerances import (
+    FEASIBLE_VIOLATION,
+    MULTIPLIER_SIGN,
+    ON_SAMPLE,
+    PARALLEL_SINE,
+    SPACETIME_STEP_TOLERANCE,
+    TOUCHING,
+)
 
 DIM = 3
-ON_SAMPLE = 1e-9  # of a step: a constraint's time this near a sample is on it
 
 
 @dataclass
@@ -256,7 +263,7 @@ def detour_starts(problem):
     up = up / np.linalg.norm(up) if np.linalg.norm(up) > 0 else np.array([0.0, 0.0, 1.0])
     along = chord / np.linalg.norm(chord) if np.linalg.norm(chord) > 0 else np.cross(up, [1, 0, 0])
     side = np.cross(up, along)
-    if np.linalg.norm(side) < 1e-9:
+    if np.linalg.norm(side) < PARALLEL_SINE:
         side = np.cross(along, [1.0, 0.0, 0.0] if abs(along[0]) < 0.9 else [0.0, 1.0, 0.0])
     side /= np.linalg.norm(side)
     over = np.cross(along, side)
@@ -302,7 +309,7 @@ def solve_best(problem, max_iterations=50, max_seconds=None, deadline=None):
             )
             iterations += trajectory.iterations
             limited = limited or trajectory.time_limited
-            feasible = trajectory.constraint_violation <= 1e-8
+            feasible = trajectory.constraint_violation <= FEASIBLE_VIOLATION
             if feasible and (best is None or trajectory.objective < best.objective):
                 best = trajectory
             if k + 1 < len(starts) and _past(deadline):  # starts left that are not tried
@@ -482,7 +489,14 @@ def _solve_by_axis_sparse(problem, setup):
     return x, phi, float(violation), setup
 
 
-def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=False, deadline=None):
+def solve(
+    problem,
+    start=None,
+    max_iterations=50,
+    tolerance=SPACETIME_STEP_TOLERANCE,
+    touching=False,
+    deadline=None,
+):
     """Minimize the force used; returns a ``Trajectory``.
 
     ``start`` is the starting path ``x (n, 3)`` (default: the straight line through the
@@ -511,7 +525,7 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=Fals
     active = np.zeros(0, dtype=np.int64)
     if touching:
         c_in = inequalities(problem, layout, x)[0]
-        active = np.flatnonzero(c_in <= 1e-6 * _size(problem))
+        active = np.flatnonzero(c_in <= TOUCHING * _size(problem))
     while iterations < max_iterations:
         iterations += 1
         c_in, a_in, blocks = inequalities(problem, layout, x)
@@ -531,7 +545,9 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=Fals
         x = layout.split(vector)[0]
         history.append(x.copy())
         # stationary where the step is nil and no active inequality pulls the wrong way
-        settled = mu_in.min(initial=0.0) >= -1e-8 * max(1.0, np.abs(mu_in).max(initial=0.0))
+        settled = mu_in.min(initial=0.0) >= -MULTIPLIER_SIGN * max(
+            1.0, np.abs(mu_in).max(initial=0.0)
+        )
         if np.abs(step).max(initial=0.0) <= tolerance * max(1.0, np.abs(vector).max()):
             converged = settled
             break

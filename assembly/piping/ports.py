@@ -14,6 +14,7 @@ import numpy as np
 import trimesh
 
 from assembly.core.part import Port
+from energies.tolerances import END_FACE_BEHIND, END_PLANE_COSINE, ROUND_RADIUS_FLOOR
 
 ROUNDNESS = 0.02  # largest RMS deviation from the fitted circle, relative to its radius
 
@@ -53,13 +54,13 @@ def _up(axis):
 def _annulus(mesh, vertices_of_loops, plane_normal):
     """Centre, radius of the outer circle, or None when the loops are not two concentric circles."""
     circles = [fit_circle(mesh.vertices[loop]) for loop in vertices_of_loops]
-    if any(c[3] > ROUNDNESS * max(c[2], 1e-12) for c in circles):
+    if any(c[3] > ROUNDNESS * max(c[2], ROUND_RADIUS_FLOOR) for c in circles):
         return None
     centres = np.array([c[0] for c in circles])
     radii = np.array([c[2] for c in circles])
     if np.linalg.norm(centres - centres.mean(axis=0), axis=1).max() > ROUNDNESS * radii.max():
         return None
-    if any(abs(c[1] @ plane_normal) < 1 - 1e-3 for c in circles):
+    if any(abs(c[1] @ plane_normal) < 1 - END_PLANE_COSINE for c in circles):
         return None
     return centres[np.argmax(radii)], float(radii.max())
 
@@ -82,7 +83,7 @@ def _end_faces(mesh):
         across = inside[:, 0] ^ inside[:, 1]
         neighbours = np.where(inside[across, 0], adjacency[across, 1], adjacency[across, 0])
         behind = (mesh.triangles_center[neighbours] - centre) @ normal
-        if np.all(behind < 1e-9 * radius):
+        if np.all(behind < END_FACE_BEHIND * radius):
             found.append((centre, normal, radius))
     return found
 

@@ -17,6 +17,7 @@ import numpy as np
 from assembly.piping.generated import solved
 from assembly.solvers import Termination, solve, time_limit
 from assembly.solvers.base import past_time_limit
+from energies.tolerances import LEAST_SECONDS
 
 
 @dataclass
@@ -78,7 +79,7 @@ def solve_rounded(problem, method, limit, **options):
     def timed(problem, **given):
         """A solve with the time left of the whole rounding."""
         if deadline is not None:
-            given["max_seconds"] = max(deadline - time.perf_counter(), 1e-3)
+            given["max_seconds"] = max(deadline - time.perf_counter(), LEAST_SECONDS)
         return solve(problem, method, **given, **options)
 
     continuous = timed(problem)

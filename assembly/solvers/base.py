@@ -19,14 +19,22 @@ import numpy as np
 
 from assembly.solvers.escape import escape
 from assembly.solvers.result import Iteration, SolveResult, Termination
+from energies.tolerances import (
+    ARMIJO,
+    CONSTRAINT_TOLERANCE,
+    DEFAULT_TOLERANCE,
+    GRADIENT_TOLERANCE,
+    STATIONARY_TOLERANCE,
+    STEP_TOLERANCE,
+)
 
 DEFAULTS = {
-    "tolerance": 1e-10,
+    "tolerance": DEFAULT_TOLERANCE,
     "max_iterations": 200,
-    "gradient_tolerance": 1e-12,
-    "step_tolerance": 1e-14,
-    "constraint_tolerance": 1e-10,
-    "stationary_tolerance": 1e-6,
+    "gradient_tolerance": GRADIENT_TOLERANCE,
+    "step_tolerance": STEP_TOLERANCE,
+    "constraint_tolerance": CONSTRAINT_TOLERANCE,
+    "stationary_tolerance": STATIONARY_TOLERANCE,
     "max_escapes": 4,
     "max_seconds": None,
     "callback": None,
@@ -277,7 +285,7 @@ def finish(
     )
 
 
-def armijo(problem, iterate, direction, initial_step, shrink=0.5, c1=1e-4, max_trials=50):
+def armijo(problem, iterate, direction, initial_step, shrink=0.5, c1=ARMIJO, max_trials=50):
     """Backtracking line search: the first ``a = initial_step shrink^k`` with sufficient decrease.
 
     ``direction (n,)`` is a descent direction in increment coordinates. Returns the new

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from energies.rotations import exp
+from energies.tolerances import DAMPING_FLOOR, DIAGONAL_FLOOR, INITIAL_DAMPING
 
 
 class PosesResult(NamedTuple):
@@ -55,7 +56,7 @@ def solve_poses(
     count = len(rotations)
     values, jacobians = evaluate(rotations, translations)
     weights = weigh(values)
-    damping = np.full(count, 1e-4)
+    damping = np.full(count, INITIAL_DAMPING)
     moving = np.ones(count, dtype=bool)
     taken = np.zeros(count, dtype=np.int64)
     path = [_matrices(rotations, translations)]
@@ -72,7 +73,7 @@ def solve_poses(
         normal = np.einsum("kmi,km,kmj->kij", j, w, j)
         gradient = np.einsum("kmi,km,km->ki", j, w, r)
         diagonal = np.maximum(
-            np.einsum("kii->ki", normal), 1e-12 * normal.max(axis=(1, 2))[:, None]
+            np.einsum("kii->ki", normal), DIAGONAL_FLOOR * normal.max(axis=(1, 2))[:, None]
         )
         damped = normal + damping[index, None, None] * _diagonal_matrices(diagonal)
         step = -np.linalg.solve(damped, gradient[..., None])[..., 0]
@@ -84,7 +85,7 @@ def solve_poses(
         rotations[kept], translations[kept] = new_rotations[better], new_translations[better]
         values[kept], jacobians[kept] = new_values[better], new_jacobians[better]
         damping[index] = np.where(
-            better, np.maximum(damping[index] / 3.0, 1e-12), damping[index] * 4.0
+            better, np.maximum(damping[index] / 3.0, DAMPING_FLOOR), damping[index] * 4.0
         )
         size = np.linalg.norm(step[:, 3:], axis=1) + np.linalg.norm(step[:, :3], axis=1) / length
         moving[index] = size > step_tolerance

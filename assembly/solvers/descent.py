@@ -21,6 +21,7 @@ import scipy.sparse.linalg as spla
 
 from assembly.solvers.base import Stop, armijo, model_step
 from assembly.solvers.result import Termination
+from energies.tolerances import ILU_DROP, METRIC_FLOOR, TINY
 
 PRECONDITIONERS = ("blocks", "incomplete", "none")
 
@@ -40,10 +41,12 @@ def metric_inverse(problem, iterate, options):
         return lambda gradient: inverse_scale * gradient
     normal = (iterate.jacobian.T @ iterate.jacobian).tocoo()
     curvature = normal.diagonal() * inverse_scale
-    floor = 1e-6 * max(float(curvature.mean()) if curvature.size else 0.0, 1e-300)
+    floor = METRIC_FLOOR * max(float(curvature.mean()) if curvature.size else 0.0, TINY)
     if options["preconditioner"] == "incomplete":
         matrix = sp.csc_matrix(normal) + sp.diags(floor / inverse_scale)
-        return spla.spilu(matrix, drop_tol=1e-4, fill_factor=4, permc_spec="MMD_AT_PLUS_A").solve
+        return spla.spilu(
+            matrix, drop_tol=ILU_DROP, fill_factor=4, permc_spec="MMD_AT_PLUS_A"
+        ).solve
     sizes = problem.block_sizes()
     block = np.repeat(np.arange(sizes.size), sizes)
     inside = block[normal.row] == block[normal.col]

@@ -17,10 +17,12 @@ it. Random probes follow where the curvature shows no way down.
 import numpy as np
 import scipy.sparse as sp
 
+from energies.tolerances import ESCAPE_DECREASE, NEGATIVE_CURVATURE
+
 SUBSPACE = 48  # unknowns whose Hessian is differenced: 2 * SUBSPACE gradient evaluations
 DIFFERENCE = 1e-4  # scaled step of the central differences
 STEPS = 2.0 ** -np.arange(-1, 12)  # scaled steps tried along a direction of negative curvature
-DECREASE = 1e-9  # relative decrease that counts as leaving
+PROBE = 1e-2  # scaled length of a random probe
 
 
 def measure(problem, state, jacobian=True):
@@ -47,7 +49,7 @@ def escape(problem, state, rng):
     if problem.size == 0:
         return None
     values, matrix = measure(problem, state)
-    target = float(values @ values) * (1.0 - DECREASE)
+    target = float(values @ values) * (1.0 - ESCAPE_DECREASE)
     scale = problem.variable_scale()
     columns = _columns_of_largest_rows(values, matrix)
     directions = _negative_curvature(problem, state, columns, scale)
@@ -55,7 +57,7 @@ def escape(problem, state, rng):
     found = _lowest(problem, state, steps, scale, target)
     if found is None:
         probes = rng.normal(size=(4 * max(1, min(problem.size, 16)), problem.size))
-        probes *= 1e-2 / np.linalg.norm(probes, axis=1, keepdims=True)
+        probes *= PROBE / np.linalg.norm(probes, axis=1, keepdims=True)
         found = _lowest(problem, state, probes, scale, target)
     return found
 
@@ -107,7 +109,7 @@ def _negative_curvature(problem, state, columns, scale):
         backward = _chart_gradient(problem, state, -delta)
         hessian[:, k] = (forward - backward)[columns] * scale[columns] / (2.0 * DIFFERENCE)
     eigenvalues, vectors = np.linalg.eigh(0.5 * (hessian + hessian.T))
-    floor = -1e-6 * max(1.0, float(np.abs(eigenvalues).max()))
+    floor = -NEGATIVE_CURVATURE * max(1.0, float(np.abs(eigenvalues).max()))
     directions = []
     for value, vector in zip(eigenvalues, vectors.T, strict=True):
         if value < floor and len(directions) < 3:

@@ -34,17 +34,24 @@ import scipy.sparse.linalg as spla
 
 from assembly.solvers.base import Stop
 from assembly.solvers.result import Termination
-
-BLOCK_FLOOR = 1e-2  # of the stiffest scaled diagonal entry of the same block
-RESOLVED_DAMPING = 1e-10  # damping below which a singular system's step may be noise
+from energies.tolerances import (
+    BLOCK_FLOOR,
+    CG_TOLERANCE,
+    INITIAL_DAMPING,
+    MIN_DAMPING,
+    NO_PREDICTED_DECREASE,
+    RESOLVED_DAMPING,
+    SCALING_FLOOR,
+    TINY,
+)
 
 
 class LevenbergMarquardt:
     name = "newton"
     takes_hard = False
     options = {
-        "damping": 1e-4,
-        "min_damping": 1e-8,
+        "damping": INITIAL_DAMPING,
+        "min_damping": MIN_DAMPING,
         "linear_solver": "auto",
         "direct_limit": 2_000_000,
         "max_rejections": 30,
@@ -68,7 +75,7 @@ class LevenbergMarquardt:
         normal = (jac.T @ jac).tocsr()
         scaling = marquardt_scaling(problem, normal)
         mu = iterate.memory["damping"]
-        relative = np.sqrt(iterate.energy) / max(iterate.memory["start_norm"], 1e-300)
+        relative = np.sqrt(iterate.energy) / max(iterate.memory["start_norm"], TINY)
         for _ in range(options["max_rejections"]):
             lam = mu * relative
             delta = solve_spd(normal + sp.diags(lam * scaling), rhs, options)
@@ -87,10 +94,10 @@ class LevenbergMarquardt:
                 candidate.memory.update(damping=mu, start_norm=iterate.memory["start_norm"])
                 candidate.step = float(np.linalg.norm(delta / problem.variable_scale()))
                 return candidate
-            if predicted <= 1e-30 * max(iterate.energy, 1e-300):
+            if predicted <= NO_PREDICTED_DECREASE * max(iterate.energy, TINY):
                 if lam >= RESOLVED_DAMPING:
                     break  # a well-posed step that predicts no decrease: a minimum
-                mu = max(mu, RESOLVED_DAMPING / max(relative, 1e-300))
+                mu = max(mu, RESOLVED_DAMPING / max(relative, TINY))
             mu *= 4.0
         raise Stop(Termination.SMALL_STEP, "no damped Gauss-Newton step lowers the energy")
 
@@ -104,7 +111,7 @@ def marquardt_scaling(problem, normal):
     block_max = np.zeros(sizes.size)
     np.maximum.at(block_max, block, scaled)
     floor = np.maximum(
-        BLOCK_FLOOR * block_max[block], 1e-10 * max(float(scaled.max(initial=0.0)), 1e-300)
+        BLOCK_FLOOR * block_max[block], SCALING_FLOOR * max(float(scaled.max(initial=0.0)), TINY)
     )
     return np.maximum(scaled, floor) / scale**2
 
@@ -119,7 +126,7 @@ def solve_spd(matrix, rhs, options):
         return factor.solve(rhs)
     preconditioner = _block_jacobi(matrix)
     solution, info = spla.cg(
-        matrix, rhs, rtol=1e-12, maxiter=10 * matrix.shape[0], M=preconditioner
+        matrix, rhs, rtol=CG_TOLERANCE, maxiter=10 * matrix.shape[0], M=preconditioner
     )
     if info < 0:
         raise Stop(Termination.FAILED, "conjugate gradients broke down")
@@ -136,7 +143,7 @@ def _block_jacobi(matrix, block=6):
     rows = np.broadcast_to(starts[:, None, None] + np.arange(block)[:, None], shape)
     cols = np.broadcast_to(starts[:, None, None] + np.arange(block)[None, :], shape)
     blocks = np.asarray(dense[rows.ravel(), cols.ravel()]).reshape(-1, block, block)
-    inverse = np.linalg.inv(blocks + 1e-300 * np.eye(block))
+    inverse = np.linalg.inv(blocks + TINY * np.eye(block))
     tail = dense.diagonal()[full:]
     tail = np.where(tail != 0, 1.0 / np.where(tail != 0, tail, 1.0), 1.0)
 

@@ -24,6 +24,12 @@ from assembly.solvers.base import (
 )
 from assembly.solvers.escape import escape
 from assembly.solvers.result import Termination
+from energies.tolerances import (
+    LEAST_SECONDS,
+    NLOPT_CONSTRAINT_SHARE,
+    NLOPT_ENERGY_SHARE,
+    ROW_SPACE_RANK,
+)
 
 TAKES_EQUALITY = {
     "LD_SLSQP",
@@ -196,7 +202,7 @@ class NloptSolver:
         opt.set_min_objective(objective)
         self._configure(opt, problem, start.state, options)
         if deadline is not None:
-            opt.set_maxtime(max(deadline - time.perf_counter(), 1e-3))
+            opt.set_maxtime(max(deadline - time.perf_counter(), LEAST_SECONDS))
         if getattr(problem, "has_hard", False):
             self._add_constraints(opt, problem, at, options)
         termination, message = Termination.SMALL_STEP, ""
@@ -233,7 +239,7 @@ class NloptSolver:
             per_iteration = 20 * problem.size if self.derivative_free else 2
             limit = options["max_iterations"] * per_iteration
         opt.set_maxeval(int(limit))
-        opt.set_ftol_abs(options["tolerance"] * 1e-3)
+        opt.set_ftol_abs(options["tolerance"] * NLOPT_ENERGY_SHARE)
         opt.set_xtol_abs(options["step_tolerance"])
         if not getattr(problem, "has_hard", False):
             opt.set_stopval(options["tolerance"])
@@ -255,13 +261,13 @@ class NloptSolver:
         if self.algorithm in NEEDS_LOCAL:
             local_algorithm = nlopt.LN_BOBYQA if self.derivative_free else nlopt.LD_LBFGS
             local = nlopt.opt(local_algorithm, problem.size)
-            local.set_ftol_abs(options["tolerance"] * 1e-3)
+            local.set_ftol_abs(options["tolerance"] * NLOPT_ENERGY_SHARE)
             local.set_xtol_abs(options["step_tolerance"])
             opt.set_local_optimizer(local)
 
     def _add_constraints(self, opt, problem, at, options):
         sample = at(np.zeros(problem.size))[0].memory["constraints"]
-        tolerance = options["constraint_tolerance"] * 1e-2
+        tolerance = options["constraint_tolerance"] * NLOPT_CONSTRAINT_SHARE
         rows = _row_space(sample.equality_jacobian.toarray())
 
         def equality(result, x, grad):
@@ -304,7 +310,7 @@ def _row_space(jacobian):
     if jacobian.shape[0] == 0:
         return np.zeros((0, 0))
     u, singular, _ = np.linalg.svd(jacobian, full_matrices=False)
-    rank = int(np.sum(singular > 1e-9 * max(1.0, singular.max(initial=0.0))))
+    rank = int(np.sum(singular > ROW_SPACE_RANK * max(1.0, singular.max(initial=0.0))))
     return u[:, :rank]
 
 

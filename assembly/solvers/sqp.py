@@ -31,6 +31,17 @@ from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
 from assembly.solvers.base import Stop
 from assembly.solvers.newton import marquardt_scaling
 from assembly.solvers.result import Termination
+from energies.tolerances import (
+    ARMIJO,
+    DEPENDENT,
+    INITIAL_DAMPING,
+    KKT_REGULARIZATION,
+    MIN_DAMPING,
+    NO_CURVATURE,
+    PENALTY_MARGIN,
+    QP_TOLERANCE,
+    TINY,
+)
 
 
 @dataclass(frozen=True)
@@ -44,7 +55,7 @@ def solve_kkt(
     gradient,
     jacobian,
     values,
-    regularization=1e-10,
+    regularization=KKT_REGULARIZATION,
     refinements=3,
     banded=False,
     metric=1.0,
@@ -82,14 +93,14 @@ def solve_kkt(
         try:
             return _solve_condensed(hessian, gradient, jacobian, values, banded)
         except (RuntimeError, np.linalg.LinAlgError):  # singular: redundant or free rows
-            regularization = 1e-10
+            regularization = KKT_REGULARIZATION
     exact = sp.bmat([[hessian, jacobian.T], [jacobian, None]], format="csc")
     rhs = np.concatenate([-gradient, -values])
     h_scale = max(1.0, float(np.abs(hessian.diagonal()).max(initial=0.0)))
     row_norms = np.asarray(jacobian.multiply(jacobian).sum(axis=1)).ravel()
     a_scale = max(1.0, float(row_norms.max(initial=0.0)))
     diagonal = np.abs(hessian.diagonal())
-    e1 = regularization * np.where(diagonal > 1e-12 * h_scale, diagonal, h_scale * metric)
+    e1 = regularization * np.where(diagonal > NO_CURVATURE * h_scale, diagonal, h_scale * metric)
     e2 = regularization * a_scale
     regularized = sp.bmat(
         [[hessian + sp.diags(e1), jacobian.T], [jacobian, -e2 * sp.identity(m)]],
@@ -180,9 +191,9 @@ def solve_qp(
     hessian,
     gradient,
     constraints,
-    regularization=1e-10,
+    regularization=KKT_REGULARIZATION,
     max_changes=100,
-    tolerance=1e-9,
+    tolerance=QP_TOLERANCE,
     metric=1.0,
     banded=False,
     active=None,
@@ -285,9 +296,6 @@ def _swapped(used, mu_used, violated, values, blocks):
     return np.union1d(np.delete(used, mine[np.argmin(ratio)]), [row]).astype(np.int64)
 
 
-DEPENDENT = 1e-6  # a row whose part outside its block's span is below this share of it
-
-
 def independent_rows(rows, blocks=None):
     """The sorted rows of ``rows`` (in order of preference) that are independent in blocks.
 
@@ -370,10 +378,10 @@ class SQP:
     name = "sqp"
     takes_hard = True
     options = {
-        "regularization": 1e-10,
+        "regularization": KKT_REGULARIZATION,
         "max_backtracks": 40,
-        "damping": 1e-4,
-        "min_damping": 1e-8,
+        "damping": INITIAL_DAMPING,
+        "min_damping": MIN_DAMPING,
     }
 
     def init_state(self, problem, state, options):
@@ -381,7 +389,7 @@ class SQP:
         iterate.memory.update(
             penalty=0.0,
             damping=options["damping"],
-            start_norm=max(np.sqrt(iterate.energy), 1e-300),
+            start_norm=max(np.sqrt(iterate.energy), TINY),
         )
         return iterate
 
@@ -397,7 +405,7 @@ class SQP:
             hessian, soft_gradient, constraints, options["regularization"], metric=metric
         )
         largest = max(np.abs(mu_eq).max(initial=0.0), np.abs(mu_in).max(initial=0.0))
-        penalty = max(iterate.memory["penalty"], 2.0 * largest + 1e-12)
+        penalty = max(iterate.memory["penalty"], 2.0 * largest + PENALTY_MARGIN)
         violation = l1_violation(constraints)
         merit = iterate.energy + penalty * violation
         slope = min(float(soft_gradient @ step) - penalty * violation, 0.0)
@@ -409,13 +417,13 @@ class SQP:
             return state, value
 
         state, new_merit = merit_at(step)
-        alpha, accepted = 1.0, new_merit <= merit + 1e-4 * slope and np.isfinite(new_merit)
+        alpha, accepted = 1.0, new_merit <= merit + ARMIJO * slope and np.isfinite(new_merit)
         for _ in range(options["max_backtracks"]):
             if accepted:
                 break
             alpha *= 0.5
             state, new_merit = merit_at(alpha * step)
-            accepted = new_merit <= merit + 1e-4 * alpha * slope and np.isfinite(new_merit)
+            accepted = new_merit <= merit + ARMIJO * alpha * slope and np.isfinite(new_merit)
         else:
             raise Stop(Termination.SMALL_STEP, "the merit function found no decrease")
         predicted = -float(soft_gradient @ step + 0.5 * step @ (hessian @ step)) + penalty * (

@@ -13,6 +13,7 @@ import trimesh
 
 from assembly.core.interrupts import held_interrupts
 from energies.rotations import exp, log
+from energies.tolerances import DRAWN_SCALE_FLOOR
 
 PALETTE = [
     "#4c72b0",
@@ -314,7 +315,7 @@ def render_fit(
     for column, title in enumerate(("before", "after")):
         plotter.subplot(0, column)
         distance = np.abs(implicit.side_implicit(points[title])[0])
-        limit = max(float(np.percentile(distance, 95)), 1e-12)
+        limit = max(float(np.percentile(distance, 95)), DRAWN_SCALE_FLOOR)
         _add_fit_target(pv, plotter, target)
         surface = _surface(pv, moved[title])
         surface["distance"] = distance
@@ -426,7 +427,7 @@ def _path_picture(problem, x, f, title, path, size, show):
     plotter.add_mesh(pv.lines_from_points(x).tube(radius=0.004 * extent), color="#4c72b0")
     every = max(1, len(x) // 30)
     magnitude = np.linalg.norm(f, axis=1)
-    scale = 0.15 * extent / max(float(magnitude.max()), 1e-12)
+    scale = 0.15 * extent / max(float(magnitude.max()), DRAWN_SCALE_FLOOR)
     arrows = pv.PolyData(x[::every])
     arrows["force"] = f[::every] * scale
     arrows["length"] = magnitude[::every] * scale

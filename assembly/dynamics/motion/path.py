@@ -35,9 +35,18 @@ from scipy.spatial.transform import Rotation, Slerp
 from assembly.core.problem import Constraints
 from assembly.solvers.sqp import solve_qp
 from energies.rotations import left_jacobian, log, point_jacobian, retract, skew
+from energies.tolerances import (
+    DAMPING_FLOOR,
+    DIAGONAL_FLOOR,
+    INITIAL_DAMPING,
+    MERIT_SLACK,
+    MULTIPLIER_SIGN,
+    PATH_REGULARIZATION,
+    PATH_STEP_TOLERANCE,
+    PENALTY_MARGIN,
+)
 
 CUTOFF = 0.5  # part lengths: beyond, a surface point is far from every part in place
-DAMPING, MIN_DAMPING = 1e-4, 1e-12  # of diag(J^T J): the Gauss-Newton model's damping
 
 
 @dataclass
@@ -257,7 +266,9 @@ class PathProblem:
         return value - self.margin, gradient
 
 
-def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6, deadline=None):
+def solve_path(
+    problem, path=None, max_iterations=100, tolerance=PATH_STEP_TOLERANCE, deadline=None
+):
     """Minimize the effort of a part's path subject to its clearance.
 
     Each iteration solves the QP of the Gauss-Newton model of the effort, damped as
@@ -273,7 +284,7 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6, deadline=
     """
     path = problem.straight() if path is None else path
     penalty, converged, iterations, active = 0.0, False, 0, None
-    damping = DAMPING
+    damping = INITIAL_DAMPING
 
     def merit(candidate):
         clear = problem.clearance(candidate)[0]
@@ -286,15 +297,15 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6, deadline=
         r, jac = problem.residual(path, jacobian=True)
         clear, clear_jac = problem.clearance(path, jacobian=True)
         normal = (jac.T @ jac).tocsr()
-        scaling = np.maximum(normal.diagonal(), 1e-12 * normal.diagonal().max(initial=1.0))
+        scaling = np.maximum(normal.diagonal(), DIAGONAL_FLOOR * normal.diagonal().max(initial=1.0))
         constraints = Constraints(np.zeros(0), sp.csr_matrix((0, problem.size)), clear, clear_jac)
         for _ in range(30):
             hessian = 2.0 * (normal + sp.diags(damping * scaling))
             step, _, mu_in, active = solve_qp(
-                hessian, 2.0 * (jac.T @ r), constraints, regularization=1e-12, banded=True,
-                active=active, metric=problem.scale**-2.0,
+                hessian, 2.0 * (jac.T @ r), constraints, regularization=PATH_REGULARIZATION,
+                banded=True, active=active, metric=problem.scale**-2.0,
             )  # fmt: skip
-            penalty = max(penalty, 2.0 * np.abs(mu_in).max(initial=0.0) + 1e-12)
+            penalty = max(penalty, 2.0 * np.abs(mu_in).max(initial=0.0) + PENALTY_MARGIN)
             before = merit(path)
             candidate = problem.moved(path, step)
             after = merit(candidate)
@@ -303,15 +314,17 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6, deadline=
             predicted += penalty * float(np.maximum(0.0, -clear).sum())
             predicted -= penalty * float(np.maximum(0.0, -(clear + clear_jac @ step)).sum())
             gain = (before - after) / predicted if predicted > 0 else -1.0
-            if after <= before + 1e-12 * max(before, 1.0) and np.isfinite(after):
-                damping = max(damping / 4.0, MIN_DAMPING) if gain > 0.75 else damping
+            if after <= before + MERIT_SLACK * max(before, 1.0) and np.isfinite(after):
+                damping = max(damping / 4.0, DAMPING_FLOOR) if gain > 0.75 else damping
                 damping = damping * 4.0 if gain < 0.25 else damping
                 break
             damping *= 4.0
         else:
             break
         path = candidate
-        settled = mu_in.min(initial=0.0) >= -1e-8 * max(1.0, np.abs(mu_in).max(initial=0.0))
+        settled = mu_in.min(initial=0.0) >= -MULTIPLIER_SIGN * max(
+            1.0, np.abs(mu_in).max(initial=0.0)
+        )
         moved = np.abs(step.reshape(-1, 6) * [1, 1, 1, *(3 * [problem.body.length])])
         if moved.max(initial=0.0) <= tolerance * problem.body.length and settled:
             converged = True

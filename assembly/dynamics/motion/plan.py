@@ -24,9 +24,9 @@ from assembly.dynamics.motion.body import body_of
 from assembly.dynamics.motion.order import disassembly
 from assembly.dynamics.motion.path import PathProblem, eased, solve_path
 from energies.implicit import MeshImplicit
+from energies.tolerances import CONTACT_DEPTH
 
 FINE = 10  # the check grid's refinement of the samples
-CONTACT = 1e-3  # of the median part size: the depth that still counts as touching
 
 
 @dataclass
@@ -146,7 +146,7 @@ def plan(
     """
     movable = [k for k in range(len(parts)) if not fixed[k]]
     bodies = {k: body_of(parts[k].mesh) for k in movable}
-    tolerance = CONTACT * float(np.median([part.size for part in parts]))
+    tolerance = CONTACT_DEPTH * float(np.median([part.size for part in parts]))
     removals, stuck = disassembly(parts, poses, movable, bodies, explode, tolerance)
     in_place = [parts[k] for k in range(len(parts)) if fixed[k]]
     flights = []
