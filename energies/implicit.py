@@ -21,6 +21,7 @@ from typing import NamedTuple
 
 import igl
 import numpy as np
+import numpy.typing as npt
 import trimesh
 
 from energies.tolerances import ALONG_NORMAL, BARYCENTRIC, MERGE_DISTANCE, ON_SURFACE
@@ -28,7 +29,7 @@ from energies.tolerances import ALONG_NORMAL, BARYCENTRIC, MERGE_DISTANCE, ON_SU
 _MAX_EDGE = 0.05  # of the diagonal, for the tree
 
 
-def merge_digits(size):
+def merge_digits(size: float) -> int:
     """Decimal digits to which vertices of a mesh ``size`` across are merged: trimesh's
     8 (an absolute 1e-8), or more for a mesh small enough that 1e-8 would collapse
     it, so that vertices merge only within 1e-8 of its size."""
@@ -38,7 +39,7 @@ def merge_digits(size):
 _ROUNDED = 2.0**62  # beyond this a coordinate rounded to an integer leaves int64
 
 
-def merge_close_vertices(mesh, size):
+def merge_close_vertices(mesh: trimesh.Trimesh, size: float) -> None:
     """Merge in place the vertices of ``mesh`` that lie within ``merge_digits(size)``
     decimals of each other, by trimesh's ``merge_vertices``.
 
@@ -77,7 +78,7 @@ class MeshImplicit:
     mesh : trimesh.Trimesh, in its own (part) frame; it is not modified.
     """
 
-    def __init__(self, mesh):
+    def __init__(self, mesh: trimesh.Trimesh) -> None:
         if len(mesh.faces) == 0:
             raise ValueError("the mesh has no faces")
         self.scale = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))) or 1.0
@@ -104,7 +105,7 @@ class MeshImplicit:
             self.winding = igl.FastWindingNumberBVH()
             self.winding.init(self.vertices, self.faces)
 
-    def query(self, points):
+    def query(self, points: npt.ArrayLike) -> MeshQuery:
         """Signed distance and closest feature of points ``(m, 3)`` in the mesh frame."""
         points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
         squared, face, closest = self.tree.squared_distance(self.vertices, self.faces, points)
@@ -126,12 +127,12 @@ class MeshImplicit:
         gradient = np.where(on_surface[:, None], normal, sign[:, None] * offset / safe[:, None])
         return MeshQuery(sign * distance, gradient, closest, face, normal)
 
-    def implicit(self, points):
+    def implicit(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """``(value (m,), gradient (m, 3))`` of the signed distance, as surfaces give it."""
         q = self.query(points)
         return q.value, q.gradient
 
-    def side_implicit(self, points):
+    def side_implicit(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Distance signed by the side of the closest face, with its gradient.
 
         Not a signed distance: the sign is that of the offset along the closest face's
@@ -218,7 +219,7 @@ class PointsImplicit:
 
     NEIGHBOURS = 12
 
-    def __init__(self, points, normals=None):
+    def __init__(self, points: npt.ArrayLike, normals: npt.ArrayLike | None = None) -> None:
         from scipy.spatial import cKDTree
 
         self.points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
@@ -246,7 +247,7 @@ class PointsImplicit:
         _, vectors = np.linalg.eigh(np.einsum("kni,knj->kij", centred, centred))
         return vectors[:, :, 0]
 
-    def side_implicit(self, points):
+    def side_implicit(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """``(value (m,), gradient (m, 3))``: the distance to the nearest point's plane, or,
         where larger, the distance to the nearest point less ``spacing`` (so that a
         point far out along that plane, off the cloud, is far)."""

@@ -13,14 +13,17 @@ Minimized by iteratively reweighted least squares, a residual ``r`` gets the wei
 """
 
 import numpy as np
+import numpy.typing as npt
 
 
-def trivial(s, scale):
+def trivial(s: npt.ArrayLike, scale: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(rho, rho')`` of plain least squares at squared norms ``s (...)``; no scale."""
     s = np.asarray(s, dtype=float)
     return s, np.ones_like(s)
 
 
-def huber(s, scale):
+def huber(s: npt.ArrayLike, scale: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Huber's ``(rho, rho')`` at squared norms ``s (...)``, ``scale`` a length (broadcast)."""
     s = np.asarray(s, dtype=float)
     c2 = scale * scale
     root = np.sqrt(np.maximum(s, c2))
@@ -30,13 +33,15 @@ def huber(s, scale):
     return value, slope
 
 
-def cauchy(s, scale):
+def cauchy(s: npt.ArrayLike, scale: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cauchy's ``(rho, rho')`` at squared norms ``s (...)``, ``scale`` a length (broadcast)."""
     s = np.asarray(s, dtype=float)
     c2 = scale * scale
     return c2 * np.log1p(s / c2), 1.0 / (1.0 + s / c2)
 
 
-def truncated(s, scale):
+def truncated(s: npt.ArrayLike, scale: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Truncated ``(rho, rho')`` at squared norms ``s (...)``, ``scale`` a length (broadcast)."""
     s = np.asarray(s, dtype=float)
     c2 = scale * scale
     return np.minimum(s, c2), (s <= c2).astype(float)
@@ -45,7 +50,7 @@ def truncated(s, scale):
 LOSSES = {"trivial": trivial, "huber": huber, "cauchy": cauchy, "truncated": truncated}
 
 
-def robust_scale(residuals, floor):
+def robust_scale(residuals: npt.ArrayLike, floor: float) -> np.ndarray:
     """A scale from the data: 1.4826 times the median absolute residual, at least ``floor``.
 
     For Gaussian noise of standard deviation ``sigma`` this is ``sigma``; outliers

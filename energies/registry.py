@@ -27,8 +27,9 @@ not become separate terms too.
 """
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -46,6 +47,7 @@ from energies.terms import (
     PointToPoint,
     Slope,
     SurfaceContact,
+    Term,
 )
 from energies.tolerances import MIN_DIRECTION_LENGTH
 
@@ -57,7 +59,7 @@ VALUE_KINDS = ("number", "angle", "vector", "count")
 class Invalid(ValueError):
     """Values of one constraint that do not go together; ``key`` is the key to blame."""
 
-    def __init__(self, key, message):
+    def __init__(self, key: str | None, message: str) -> None:
         super().__init__(message)
         self.key = key
 
@@ -73,7 +75,7 @@ class Key:
     option: bool = False  # one value per term
 
     @property
-    def required(self):
+    def required(self) -> bool:
         return self.default is REQUIRED
 
 
@@ -101,14 +103,14 @@ class EnergyType:
     """
 
     name: str
-    term: type | tuple
-    keys: tuple
-    build: Callable
-    check: Callable | None = None
-    start: Callable | None = None
+    term: type | tuple[type, ...]
+    keys: tuple[Key, ...]
+    build: Callable[[dict[str, Any], dict[str, Any], int], Term]
+    check: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+    start: Callable[..., dict[str, Any]] | None = None
 
     @property
-    def count_key(self):
+    def count_key(self) -> Key | None:
         """The ``count`` key that sizes a ``samples`` key, or None."""
         return next((k for k in self.keys if k.kind == "count"), None)
 
@@ -203,7 +205,9 @@ def _flat_faces(implicit):
     return label, implicit.face_normals[first]
 
 
-def seat_face(implicit, point, facing, samples=SEAT_SAMPLES):
+def seat_face(
+    implicit: MeshImplicit, point: np.ndarray, facing: np.ndarray, samples: int = SEAT_SAMPLES
+) -> tuple[np.ndarray, np.ndarray]:
     """``SEAT_SAMPLES`` area-weighted samples ``(K, 3)`` of a mesh's flat face and its normal.
 
     The face is, among those whose normal is within 60 degrees of ``facing (3,)`` (mesh
@@ -239,7 +243,7 @@ def _build_contact(columns, options, count):
     return SurfaceContact(options["a"], options["b"], options["normal_weight"], count=count)
 
 
-ENERGIES = {
+ENERGIES: dict[str, EnergyType] = {
     entry.name: entry
     for entry in (
         EnergyType(

@@ -20,6 +20,7 @@ cross this API.
 """
 
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
 from energies.tolerances import RIGID_ORTHONORMAL, RIGID_RELATIVE, RIGID_ROW, SERIES_ANGLE
@@ -27,7 +28,7 @@ from energies.tolerances import RIGID_ORTHONORMAL, RIGID_RELATIVE, RIGID_ROW, SE
 POSE_SIZE = 6
 
 
-def skew(v):
+def skew(v: npt.ArrayLike) -> np.ndarray:
     """Skew matrices of vectors.
 
     Parameters
@@ -49,21 +50,21 @@ def skew(v):
     return out
 
 
-def exp(rotation_vectors):
+def exp(rotation_vectors: npt.ArrayLike) -> np.ndarray:
     """Rotation matrices ``(..., 3, 3)`` of rotation vectors ``(..., 3)`` in radians."""
     w = np.array(rotation_vectors, dtype=float)  # a copy: Rotation refuses read-only buffers
     flat = Rotation.from_rotvec(w.reshape(-1, 3)).as_matrix()
     return flat.reshape(w.shape[:-1] + (3, 3))
 
 
-def log(rotations):
+def log(rotations: npt.ArrayLike) -> np.ndarray:
     """Rotation vectors ``(..., 3)`` in radians of rotation matrices ``(..., 3, 3)``."""
     r = np.array(rotations, dtype=float)
     flat = Rotation.from_matrix(r.reshape(-1, 3, 3)).as_rotvec()
     return flat.reshape(r.shape[:-2] + (3,))
 
 
-def left_jacobian(rotation_vectors):
+def left_jacobian(rotation_vectors: npt.ArrayLike) -> np.ndarray:
     """Left Jacobians ``(..., 3, 3)`` of Exp: ``Exp(w + e) = Exp(J(w) e) Exp(w)`` to first order.
 
     ``J(w) = I + (1 - cos a)/a^2 [w]x + (a - sin a)/a^3 [w]x^2`` with ``a = |w|``; a
@@ -79,7 +80,9 @@ def left_jacobian(rotation_vectors):
     return np.eye(3) + c1 * k + c2 * (k @ k)
 
 
-def retract(rotations, translations, delta):
+def retract(
+    rotations: np.ndarray, translations: np.ndarray, delta: npt.ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """Apply increments to poses by the convention of this module.
 
     Parameters
@@ -96,7 +99,7 @@ def retract(rotations, translations, delta):
     return exp(delta[..., 3:]) @ rotations, translations + delta[..., :3]
 
 
-def point_jacobian(offsets_world):
+def point_jacobian(offsets_world: np.ndarray) -> np.ndarray:
     """``dx/d(delta)`` of world points whose offset from their part origin is ``R p``.
 
     Parameters
@@ -114,7 +117,7 @@ def point_jacobian(offsets_world):
     return jac
 
 
-def direction_jacobian(directions_world):
+def direction_jacobian(directions_world: np.ndarray) -> np.ndarray:
     """``dn/d(delta)`` of rotated directions ``n = R a``: ``(m, 3, 6)``."""
     m = directions_world.shape[0]
     jac = np.zeros((m, 3, 6))
@@ -122,7 +125,7 @@ def direction_jacobian(directions_world):
     return jac
 
 
-def matrix_from_pose(rotation, translation):
+def matrix_from_pose(rotation: npt.ArrayLike, translation: npt.ArrayLike) -> np.ndarray:
     """4x4 homogeneous ``world_from_part`` from ``R (3, 3)`` and ``t (3,)``."""
     out = np.eye(4)
     out[:3, :3] = rotation
@@ -130,7 +133,7 @@ def matrix_from_pose(rotation, translation):
     return out
 
 
-def pose_from_matrix(world_from_part):
+def pose_from_matrix(world_from_part: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """``(R (3, 3), t (3,))`` of a 4x4 rigid transform; raises ValueError if not rigid."""
     m = np.asarray(world_from_part, dtype=float)
     if m.shape != (4, 4):
@@ -148,7 +151,7 @@ def pose_from_matrix(world_from_part):
     return orthonormalize(rotation), m[:3, 3].copy()
 
 
-def orthonormalize(rotations):
+def orthonormalize(rotations: np.ndarray) -> np.ndarray:
     """Nearest rotation matrices (by SVD) of nearly orthonormal ``(..., 3, 3)`` matrices."""
     u, _, vt = np.linalg.svd(rotations)
     d = np.sign(np.linalg.det(u @ vt))

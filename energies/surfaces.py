@@ -20,6 +20,7 @@ import copy
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 from energies.tolerances import MIN_DIRECTION_LENGTH, TINY
 
@@ -33,7 +34,7 @@ class SurfaceSample(NamedTuple):
     normal_uv: np.ndarray  # (m, 3, 2)
 
 
-def unit(vector, name="vector"):
+def unit(vector: npt.ArrayLike, name: str = "vector") -> np.ndarray:
     """``vector / |vector|`` as float (3,); raises ValueError for a zero or non-finite one."""
     v = np.asarray(vector, dtype=float).reshape(3)
     length = np.linalg.norm(v)
@@ -42,7 +43,7 @@ def unit(vector, name="vector"):
     return v / length
 
 
-def orthonormal_frame(axis):
+def orthonormal_frame(axis: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors ``(e1, e2)`` with ``(e1, e2, axis)`` a right-handed frame."""
     a = unit(axis, "axis")
     helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -76,12 +77,12 @@ def _uv(uv):
 class Plane:
     """``P = point + u e1 + v e2``, normal ``normal``."""
 
-    def __init__(self, point, normal):
+    def __init__(self, point: npt.ArrayLike, normal: npt.ArrayLike) -> None:
         self.origin = np.asarray(point, dtype=float).reshape(3)
         self.axis = unit(normal, "normal")
         self.e1, self.e2 = orthonormal_frame(self.axis)
 
-    def evaluate(self, uv):
+    def evaluate(self, uv: npt.ArrayLike) -> SurfaceSample:
         u, v = _uv(uv)
         m = u.shape[0]
         point = self.origin + u[:, None] * self.e1 + v[:, None] * self.e2
@@ -89,11 +90,11 @@ class Plane:
         normal = np.broadcast_to(self.axis, (m, 3)).copy()
         return SurfaceSample(point, normal, point_uv, np.zeros((m, 3, 2)))
 
-    def implicit(self, points):
+    def implicit(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         d = np.asarray(points, dtype=float) - self.origin
         return d @ self.axis, np.broadcast_to(self.axis, d.shape).copy()
 
-    def project(self, points):
+    def project(self, points: npt.ArrayLike) -> np.ndarray:
         d = np.asarray(points, dtype=float) - self.origin
         return np.stack([d @ self.e1, d @ self.e2], axis=1)
 
@@ -101,7 +102,7 @@ class Plane:
 class Cylinder:
     """``P = point + radius (cos u e1 + sin u e2) + v axis``, normal pointing away from the axis."""
 
-    def __init__(self, point, axis, radius):
+    def __init__(self, point: npt.ArrayLike, axis: npt.ArrayLike, radius: float) -> None:
         self.origin = np.asarray(point, dtype=float).reshape(3)
         self.axis = unit(axis, "axis")
         self.radius = float(radius)
@@ -109,7 +110,7 @@ class Cylinder:
             raise ValueError(f"radius must be positive, got {radius}")
         self.e1, self.e2 = orthonormal_frame(self.axis)
 
-    def evaluate(self, uv):
+    def evaluate(self, uv: npt.ArrayLike) -> SurfaceSample:
         u, v = _uv(uv)
         n, n_u = _radial(self.e1, self.e2, u)
         point = self.origin + self.radius * n + v[:, None] * self.axis
@@ -117,11 +118,11 @@ class Cylinder:
         normal_uv = np.stack([n_u, np.zeros_like(n)], axis=2)
         return SurfaceSample(point, n, point_uv, normal_uv)
 
-    def implicit(self, points):
+    def implicit(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         _, rho, direction = _cylindrical(points, self.origin, self.axis, self.e1, self.e2)
         return rho - self.radius, direction
 
-    def project(self, points):
+    def project(self, points: npt.ArrayLike) -> np.ndarray:
         z, _, direction = _cylindrical(points, self.origin, self.axis, self.e1, self.e2)
         return np.stack([np.arctan2(direction @ self.e2, direction @ self.e1), z], axis=1)
 
@@ -132,7 +133,9 @@ class Sphere:
     ``u`` is the longitude, ``v`` the latitude; ``axis`` points to the pole.
     """
 
-    def __init__(self, center, radius, axis=(0.0, 0.0, 1.0)):
+    def __init__(
+        self, center: npt.ArrayLike, radius: float, axis: npt.ArrayLike = (0.0, 0.0, 1.0)
+    ) -> None:
         self.origin = np.asarray(center, dtype=float).reshape(3)
         self.radius = float(radius)
         if not self.radius > 0:
@@ -140,7 +143,7 @@ class Sphere:
         self.axis = unit(axis, "axis")
         self.e1, self.e2 = orthonormal_frame(self.axis)
 
-    def evaluate(self, uv):
+    def evaluate(self, uv: npt.ArrayLike) -> SurfaceSample:
         u, v = _uv(uv)
         radial, radial_u = _radial(self.e1, self.e2, u)
         cv, sv = np.cos(v)[:, None], np.sin(v)[:, None]
@@ -150,14 +153,14 @@ class Sphere:
         normal_uv = np.stack([n_u, n_v], axis=2)
         return SurfaceSample(self.origin + self.radius * n, n, self.radius * normal_uv, normal_uv)
 
-    def implicit(self, points):
+    def implicit(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         d = np.asarray(points, dtype=float) - self.origin
         r = np.linalg.norm(d, axis=1)
         safe = np.where(r > TINY, r, 1.0)
         gradient = np.where((r > TINY)[:, None], d / safe[:, None], self.axis)
         return r - self.radius, gradient
 
-    def project(self, points):
+    def project(self, points: npt.ArrayLike) -> np.ndarray:
         d = np.asarray(points, dtype=float) - self.origin
         z = d @ self.axis
         return np.stack(
@@ -175,7 +178,9 @@ class Torus:
     ``R`` is the major radius (of the centre circle), ``r`` the minor one (of the tube).
     """
 
-    def __init__(self, center, axis, major_radius, minor_radius):
+    def __init__(
+        self, center: npt.ArrayLike, axis: npt.ArrayLike, major_radius: float, minor_radius: float
+    ) -> None:
         self.origin = np.asarray(center, dtype=float).reshape(3)
         self.axis = unit(axis, "axis")
         self.major_radius = float(major_radius)
@@ -186,7 +191,7 @@ class Torus:
             )
         self.e1, self.e2 = orthonormal_frame(self.axis)
 
-    def evaluate(self, uv):
+    def evaluate(self, uv: npt.ArrayLike) -> SurfaceSample:
         u, v = _uv(uv)
         radial, radial_u = _radial(self.e1, self.e2, u)
         cv, sv = np.cos(v)[:, None], np.sin(v)[:, None]
@@ -200,7 +205,7 @@ class Torus:
         )
         return SurfaceSample(point, n, point_uv, np.stack([n_u, n_v], axis=2))
 
-    def implicit(self, points):
+    def implicit(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         z, rho, direction = _cylindrical(points, self.origin, self.axis, self.e1, self.e2)
         tube = (rho - self.major_radius)[:, None] * direction + z[:, None] * self.axis
         length = np.linalg.norm(tube, axis=1)
@@ -208,7 +213,7 @@ class Torus:
         gradient = np.where((length > TINY)[:, None], tube / safe[:, None], direction)
         return length - self.minor_radius, gradient
 
-    def project(self, points):
+    def project(self, points: npt.ArrayLike) -> np.ndarray:
         z, rho, direction = _cylindrical(points, self.origin, self.axis, self.e1, self.e2)
         u = np.arctan2(direction @ self.e2, direction @ self.e1)
         return np.stack([u, np.arctan2(z, rho - self.major_radius)], axis=1)
@@ -220,7 +225,7 @@ class Cone:
     One nappe, opening along ``axis``; ``v >= 0`` is the slant distance from the apex.
     """
 
-    def __init__(self, apex, axis, half_angle):
+    def __init__(self, apex: npt.ArrayLike, axis: npt.ArrayLike, half_angle: float) -> None:
         self.origin = np.asarray(apex, dtype=float).reshape(3)
         self.axis = unit(axis, "axis")
         self.half_angle = float(half_angle)
@@ -230,7 +235,7 @@ class Cone:
             )
         self.e1, self.e2 = orthonormal_frame(self.axis)
 
-    def evaluate(self, uv):
+    def evaluate(self, uv: npt.ArrayLike) -> SurfaceSample:
         u, v = _uv(uv)
         ca, sa = np.cos(self.half_angle), np.sin(self.half_angle)
         radial, radial_u = _radial(self.e1, self.e2, u)
@@ -241,7 +246,7 @@ class Cone:
         normal_uv = np.stack([ca * radial_u, np.zeros_like(normal)], axis=2)
         return SurfaceSample(point, normal, point_uv, normal_uv)
 
-    def implicit(self, points):
+    def implicit(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         ca, sa = np.cos(self.half_angle), np.sin(self.half_angle)
         d = np.asarray(points, dtype=float) - self.origin
         z, rho, direction = _cylindrical(points, self.origin, self.axis, self.e1, self.e2)
@@ -254,20 +259,27 @@ class Cone:
         )
         return value, gradient
 
-    def project(self, points):
+    def project(self, points: npt.ArrayLike) -> np.ndarray:
         z, rho, direction = _cylindrical(points, self.origin, self.axis, self.e1, self.e2)
         ca, sa = np.cos(self.half_angle), np.sin(self.half_angle)
         u = np.arctan2(direction @ self.e2, direction @ self.e1)
         return np.stack([u, np.maximum(z * ca + rho * sa, 0.0)], axis=1)
 
 
-SURFACES = {"plane": Plane, "cylinder": Cylinder, "sphere": Sphere, "torus": Torus, "cone": Cone}
+Surface = Plane | Cylinder | Sphere | Torus | Cone  # the parametric surfaces
+SURFACES: dict[str, type[Surface]] = {
+    "plane": Plane,
+    "cylinder": Cylinder,
+    "sphere": Sphere,
+    "torus": Torus,
+    "cone": Cone,
+}
 
 
 LENGTHS = ("origin", "radius", "major_radius", "minor_radius")  # what a change of units scales
 
 
-def scaled(surface, factor):
+def scaled(surface: Surface, factor: float) -> Surface:
     """A copy of a surface of this module with its lengths multiplied by ``factor > 0``
     (a change of units: directions and angles stay)."""
     out = copy.copy(surface)

@@ -19,21 +19,57 @@ contributes ``sum min(0, c)^2``. Weights and the stacking into one sparse proble
 belong to the caller. Every length is in the meshes' units, every angle in radians.
 """
 
-from typing import NamedTuple
+from collections.abc import Callable, Sequence
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
+import numpy.typing as npt
 
 from energies.implicit import MeshImplicit
 from energies.rotations import direction_jacobian, point_jacobian, skew
+from energies.surfaces import Plane, Surface
 from energies.tolerances import MIN_DIRECTION_LENGTH, PARALLEL_SINE
+
+Pose = tuple[np.ndarray, np.ndarray]  # world_from_part of a side: R (m, 3, 3), t (m, 3)
+Implicit = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]  # points -> (value, gradient)
 
 
 class Evaluation(NamedTuple):
     """Constraint values and Jacobian blocks of ``m`` instances of a term."""
 
     values: np.ndarray  # (m, size)
-    pose_jacobians: tuple  # per side: (m, size, 6)
-    uv_jacobians: tuple = ()  # per uv side: (m, size, 2)
+    pose_jacobians: tuple[np.ndarray, ...]  # per side: (m, size, 6)
+    uv_jacobians: tuple[np.ndarray, ...] = ()  # per uv side: (m, size, 2)
+
+
+@runtime_checkable
+class Term(Protocol):
+    """What a problem needs of a term: the sides whose poses its instances read, the
+    sides whose surface parameters they read, ``size`` rows per instance, whether the
+    rows are inequalities, ``count`` instances, and the two evaluations of the module."""
+
+    @property
+    def sides(self) -> tuple[str, ...]: ...
+
+    @property
+    def uv_sides(self) -> tuple[str, ...]: ...
+
+    @property
+    def size(self) -> int: ...
+
+    @property
+    def inequality(self) -> bool: ...
+
+    @property
+    def count(self) -> int: ...
+
+    def values(self, poses: Sequence[Pose], uv: Sequence[np.ndarray]) -> np.ndarray:
+        """Constraint values ``(m, size)`` at the sides' poses and uv ``(m, 2)``."""
+        ...
+
+    def evaluate(self, poses: Sequence[Pose], uv: Sequence[np.ndarray]) -> Evaluation:
+        """Values and Jacobian blocks at the sides' poses and uv ``(m, 2)``."""
+        ...
 
 
 def _points(rotation, translation, points_part):
@@ -107,16 +143,16 @@ class PointToFixed:
     size = 3
     inequality = False
 
-    def __init__(self, points, targets):
+    def __init__(self, points: npt.ArrayLike, targets: npt.ArrayLike) -> None:
         self.points = np.asarray(points, dtype=float).reshape(-1, 3)
         self.count = len(self.points)
         self.targets = _rows(targets, self.count)
 
-    def values(self, poses, uv=()):
+    def values(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> np.ndarray:
         ((ra, ta),) = poses
         return _points(ra, ta, self.points)[0] - self.targets
 
-    def evaluate(self, poses, uv=()):
+    def evaluate(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> Evaluation:
         ((ra, ta),) = poses
         xa, oa = _points(ra, ta, self.points)
         return Evaluation(xa - self.targets, (point_jacobian(oa),))
@@ -130,16 +166,16 @@ class PointToPoint:
     size = 3
     inequality = False
 
-    def __init__(self, points_a, points_b):
+    def __init__(self, points_a: npt.ArrayLike, points_b: npt.ArrayLike) -> None:
         self.points_a = np.asarray(points_a, dtype=float).reshape(-1, 3)
         self.count = len(self.points_a)
         self.points_b = _rows(points_b, self.count)
 
-    def values(self, poses, uv=()):
+    def values(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> np.ndarray:
         (ra, ta), (rb, tb) = poses
         return _points(ra, ta, self.points_a)[0] - _points(rb, tb, self.points_b)[0]
 
-    def evaluate(self, poses, uv=()):
+    def evaluate(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> Evaluation:
         (ra, ta), (rb, tb) = poses
         xa, oa = _points(ra, ta, self.points_a)
         xb, ob = _points(rb, tb, self.points_b)
@@ -162,15 +198,15 @@ class Mate:
 
     def __init__(
         self,
-        origins_a,
-        axes_a,
-        origins_b,
-        axes_b,
-        ups_a=None,
-        ups_b=None,
-        twists=None,
-        gaps=None,
-    ):
+        origins_a: npt.ArrayLike,
+        axes_a: npt.ArrayLike,
+        origins_b: npt.ArrayLike,
+        axes_b: npt.ArrayLike,
+        ups_a: npt.ArrayLike | None = None,
+        ups_b: npt.ArrayLike | None = None,
+        twists: npt.ArrayLike | None = None,
+        gaps: npt.ArrayLike | None = None,
+    ) -> None:
         origins_a = np.asarray(origins_a, dtype=float).reshape(-1, 3)
         self.count = m = len(origins_a)
         self.axes_a = _unit_rows(axes_a, m)
@@ -186,7 +222,7 @@ class Mate:
             theta = np.broadcast_to(np.asarray(twists, dtype=float), (m,))[:, None]
             self.targets_a = np.cos(theta) * ups_a + np.sin(theta) * np.cross(self.axes_a, ups_a)
 
-    def values(self, poses, uv=()):
+    def values(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> np.ndarray:
         (ra, ta), (rb, tb) = poses
         m = self.count
         values = [
@@ -197,7 +233,7 @@ class Mate:
             values.append(_directions(rb, self.ups_b, m) - _directions(ra, self.targets_a, m))
         return np.concatenate(values, axis=1)
 
-    def evaluate(self, poses, uv=()):
+    def evaluate(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> Evaluation:
         (ra, ta), (rb, tb) = poses
         m = self.count
         xa, oa = _points(ra, ta, self.origins_a)
@@ -229,7 +265,9 @@ class Slope:
     size = 1
     inequality = False
 
-    def __init__(self, axes, grades, normals=(0.0, 0.0, 1.0)):
+    def __init__(
+        self, axes: npt.ArrayLike, grades: npt.ArrayLike, normals: npt.ArrayLike = (0.0, 0.0, 1.0)
+    ) -> None:
         axes = np.asarray(axes, dtype=float).reshape(-1, 3)
         self.count = len(axes)
         self.axes = _unit_rows(axes, self.count)
@@ -237,12 +275,12 @@ class Slope:
         grades = np.broadcast_to(np.asarray(grades, dtype=float), (self.count,))
         self.drops = np.sin(np.arctan(grades))
 
-    def values(self, poses, uv=()):
+    def values(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> np.ndarray:
         ((ra, _),) = poses
         na = _directions(ra, self.axes, self.count)
         return (np.einsum("ij,ij->i", na, self.normals) + self.drops)[:, None]
 
-    def evaluate(self, poses, uv=()):
+    def evaluate(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> Evaluation:
         ((ra, _),) = poses
         na = _directions(ra, self.axes, self.count)
         value = np.einsum("ij,ij->i", na, self.normals) + self.drops
@@ -250,7 +288,7 @@ class Slope:
         return Evaluation(value[:, None], (jacobian,))
 
 
-def _perpendicular(vectors, axes):
+def _perpendicular(vectors: np.ndarray, axes: np.ndarray) -> np.ndarray:
     v = vectors - np.einsum("ij,ij->i", vectors, axes)[:, None] * axes
     length = np.linalg.norm(v, axis=1, keepdims=True)
     if np.any(length < PARALLEL_SINE):
@@ -266,18 +304,18 @@ class AxisParallel:
     size = 3
     inequality = False
 
-    def __init__(self, axes_a, axes_b):
+    def __init__(self, axes_a: npt.ArrayLike, axes_b: npt.ArrayLike) -> None:
         self.count = len(np.asarray(axes_a, dtype=float).reshape(-1, 3))
         self.axes_a = _unit_rows(np.asarray(axes_a, dtype=float).reshape(-1, 3), self.count)
         self.axes_b = _unit_rows(axes_b, self.count)
 
-    def values(self, poses, uv=()):
+    def values(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> np.ndarray:
         (ra, _), (rb, _) = poses
         return np.cross(
             _directions(ra, self.axes_a, self.count), _directions(rb, self.axes_b, self.count)
         )
 
-    def evaluate(self, poses, uv=()):
+    def evaluate(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> Evaluation:
         (ra, _), (rb, _) = poses
         na = _directions(ra, self.axes_a, self.count)
         nb = _directions(rb, self.axes_b, self.count)
@@ -301,18 +339,20 @@ class Distance:
     size = 1
     inequality = False
 
-    def __init__(self, points_a, points_b, values):
+    def __init__(
+        self, points_a: npt.ArrayLike, points_b: npt.ArrayLike, values: npt.ArrayLike
+    ) -> None:
         self.points_a = np.asarray(points_a, dtype=float).reshape(-1, 3)
         self.count = len(self.points_a)
         self.points_b = _rows(points_b, self.count)
         self.lengths = np.broadcast_to(np.asarray(values, dtype=float), (self.count,))
 
-    def values(self, poses, uv=()):
+    def values(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> np.ndarray:
         (ra, ta), (rb, tb) = poses
         d = _points(ra, ta, self.points_a)[0] - _points(rb, tb, self.points_b)[0]
         return (np.linalg.norm(d, axis=1) - self.lengths)[:, None]
 
-    def evaluate(self, poses, uv=()):
+    def evaluate(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> Evaluation:
         (ra, ta), (rb, tb) = poses
         xa, oa = _points(ra, ta, self.points_a)
         xb, ob = _points(rb, tb, self.points_b)
@@ -341,18 +381,18 @@ class PointOnSurface:
     size = 1
     inequality = False
 
-    def __init__(self, points, implicit, offset=0.0):
+    def __init__(self, points: npt.ArrayLike, implicit: Implicit, offset: float = 0.0) -> None:
         self.points = np.asarray(points, dtype=float).reshape(-1, 3)
         self.count = len(self.points)
         self.implicit = implicit
         self.offset = float(offset)
 
-    def values(self, poses, uv=()):
+    def values(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> np.ndarray:
         (ra, ta), (rb, tb) = poses
         local, _ = _to_frame(rb, tb, _points(ra, ta, self.points)[0])
         return (self.implicit(local)[0] - self.offset)[:, None]
 
-    def evaluate(self, poses, uv=()):
+    def evaluate(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> Evaluation:
         (ra, ta), (rb, tb) = poses
         xa, oa = _points(ra, ta, self.points)
         local, relative = _to_frame(rb, tb, xa)
@@ -366,7 +406,7 @@ class NoPenetration(PointOnSurface):
 
     inequality = True
 
-    def __init__(self, points, implicit, margin=0.0):
+    def __init__(self, points: npt.ArrayLike, implicit: Implicit, margin: float = 0.0) -> None:
         super().__init__(points, implicit, offset=margin)
 
 
@@ -385,7 +425,13 @@ class SurfaceContact:
     sides = ("a", "b")
     inequality = False
 
-    def __init__(self, surface_a, surface_b, normal_weight=1.0, count=1):
+    def __init__(
+        self,
+        surface_a: Surface,
+        surface_b: Surface | MeshImplicit,
+        normal_weight: float = 1.0,
+        count: int = 1,
+    ) -> None:
         self.surface_a = surface_a
         self.surface_b = surface_b
         self.count = count
@@ -394,13 +440,13 @@ class SurfaceContact:
         self.uv_sides = ("a",) if self.on_mesh else ("a", "b")
         self.size = 4 if self.on_mesh else 6
 
-    def values(self, poses, uv):
+    def values(self, poses: Sequence[Pose], uv: Sequence[np.ndarray]) -> np.ndarray:
         (ra, ta), (rb, tb) = poses
         m, s = self.count, self.normal_scale
         sample_a = self.surface_a.evaluate(uv[0])
         pa = _points(ra, ta, sample_a.point)[0]
         na = _directions(ra, sample_a.normal, m)
-        if self.on_mesh:
+        if isinstance(self.surface_b, MeshImplicit):
             local, _ = _to_frame(rb, tb, pa)
             query = self.surface_b.query(local)
             nb = _directions(rb, query.normal, m)
@@ -410,7 +456,7 @@ class SurfaceContact:
         nb = _directions(rb, sample_b.normal, m)
         return np.concatenate([pa - pb, s * (na + nb)], axis=1)
 
-    def evaluate(self, poses, uv):
+    def evaluate(self, poses: Sequence[Pose], uv: Sequence[np.ndarray]) -> Evaluation:
         (ra, ta), (rb, tb) = poses
         m, s = self.count, self.normal_scale
         sample_a = self.surface_a.evaluate(uv[0])
@@ -418,8 +464,8 @@ class SurfaceContact:
         na = _directions(ra, sample_a.normal, m)
         pa_uv = np.einsum("...ij,...jk->...ik", ra, sample_a.point_uv)
         na_uv = np.einsum("...ij,...jk->...ik", ra, sample_a.normal_uv)
-        if self.on_mesh:
-            return self._on_mesh(rb, tb, pa, oa, na, pa_uv, na_uv)
+        if isinstance(self.surface_b, MeshImplicit):
+            return self._on_mesh(self.surface_b, rb, tb, pa, oa, na, pa_uv, na_uv)
         sample_b = self.surface_b.evaluate(uv[1])
         pb, ob = _points(rb, tb, sample_b.point)
         nb = _directions(rb, sample_b.normal, m)
@@ -432,10 +478,10 @@ class SurfaceContact:
         uv_b = np.concatenate([-pb_uv, s * nb_uv], axis=1)
         return Evaluation(values, (jac_a, jac_b), (uv_a, uv_b))
 
-    def _on_mesh(self, rb, tb, pa, oa, na, pa_uv, na_uv):
+    def _on_mesh(self, mesh, rb, tb, pa, oa, na, pa_uv, na_uv):
         m, s = self.count, self.normal_scale
         local, relative = _to_frame(rb, tb, pa)
-        query = self.surface_b.query(local)
+        query = mesh.query(local)
         gradient, jac_a_distance, jac_b_distance = _implicit_jacobians(
             rb, query.gradient, relative, oa
         )
@@ -463,7 +509,13 @@ class FaceOnPlane:
     uv_sides = ()
     inequality = False
 
-    def __init__(self, plane, points, normals, normal_weight=1.0):
+    def __init__(
+        self,
+        plane: Plane,
+        points: npt.ArrayLike,
+        normals: npt.ArrayLike,
+        normal_weight: float = 1.0,
+    ) -> None:
         self.plane = plane
         self.points = np.asarray(points, dtype=float)
         self.count, samples = self.points.shape[:2]
@@ -487,10 +539,10 @@ class FaceOnPlane:
         )
         return values, origin, origin_offset, na, samples, offsets, nb
 
-    def values(self, poses, uv=()):
+    def values(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> np.ndarray:
         return self._geometry(poses)[0]
 
-    def evaluate(self, poses, uv=()):
+    def evaluate(self, poses: Sequence[Pose], uv: Sequence[np.ndarray] = ()) -> Evaluation:
         values, origin, origin_offset, na, samples, offsets, nb = self._geometry(poses)
         m, k = offsets.shape[:2]
         d_na = direction_jacobian(na)

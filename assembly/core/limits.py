@@ -17,7 +17,7 @@ MAX_ITERATIONS = 1_000_000  # of any minimizer
 MAX_TIME_SAMPLES = 10_000  # of a spacetime trajectory
 GLOBAL_SECONDS = 20.0  # the time limit of nlopt's global algorithms where none is given
 
-_OS_PROBLEMS = {
+_OS_PROBLEMS: dict[int | None, str] = {
     errno.ENOENT: "file not found",
     errno.ENOTDIR: "file not found",
     errno.ENAMETOOLONG: "the file name is too long",

@@ -1,25 +1,32 @@
 """Rigid parts: a mesh in part coordinates, named features and a pose."""
 
 import hashlib
+import os
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple, Self, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 import trimesh
 
 from assembly.core.limits import MAX_MAGNITUDE, file_problem
+from assembly.core.parameters import Shape
 from energies.implicit import MeshImplicit, merge_close_vertices
-from energies.surfaces import unit
+from energies.surfaces import Surface, unit
 from energies.tolerances import DEGENERATE_FACE
 
-_DERIVED = {}  # (id(mesh), build) -> (weak reference to the mesh, what build made of it)
-_MESHES = {}  # (content digest, suffix) -> mesh, in the order of their last use
+_DERIVED: dict[tuple[int, Callable], tuple[weakref.ref, Any]] = {}
+"""(id(mesh), build) -> (weak reference to the mesh, what build made of it)"""
+_MESHES: dict[tuple[str, str], trimesh.Trimesh] = {}
+"""(content digest, suffix) -> mesh, in the order of their last use"""
 CACHED = 256
+T = TypeVar("T")
 
 
-def derived(mesh, build):
+def derived(mesh: trimesh.Trimesh, build: Callable[[trimesh.Trimesh], T]) -> T:
     """``build(mesh)``, computed on first use and kept while the mesh object lives, for
     every caller that holds the same mesh object (which must then not be modified)."""
     key = (id(mesh), build)
@@ -30,7 +37,7 @@ def derived(mesh, build):
     return found[1]
 
 
-def implicit_of(mesh):
+def implicit_of(mesh: trimesh.Trimesh) -> MeshImplicit:
     """The signed distance function of a mesh, built once per mesh object (``derived``)."""
     return derived(mesh, MeshImplicit)
 
@@ -47,7 +54,9 @@ class Port(NamedTuple):
     up: np.ndarray | None = None
 
     @classmethod
-    def make(cls, origin, axis, up=None):
+    def make(
+        cls, origin: npt.ArrayLike, axis: npt.ArrayLike, up: npt.ArrayLike | None = None
+    ) -> Self:
         origin = np.asarray(origin, dtype=float).reshape(3)
         axis = unit(axis, "axis")
         if up is not None:
@@ -83,45 +92,45 @@ class Part:
     mesh: trimesh.Trimesh
     world_from_part: np.ndarray = field(default_factory=lambda: np.eye(4))
     fixed: bool = False
-    ports: dict = field(default_factory=dict)
-    points: dict = field(default_factory=dict)
-    surfaces: dict = field(default_factory=dict)
-    catalogue: dict | None = None  # the parameters of a part made of a kind (``generated``)
-    shape: object = None  # assembly.core.parameters.Shape where parameters are solved
+    ports: dict[str, Port] = field(default_factory=dict)
+    points: dict[str, np.ndarray] = field(default_factory=dict)
+    surfaces: dict[str, Surface] = field(default_factory=dict)
+    catalogue: dict[str, Any] | None = None  # the parameters of a part made of a kind
+    shape: Shape | None = None  # where parameters are solved
 
     @classmethod
-    def from_file(cls, name, path, **kwargs):
+    def from_file(cls, name: str, path: str | os.PathLike[str], **kwargs: Any) -> Self:
         """Load the mesh of a file as one mesh (a multi-body file is concatenated)."""
         mesh = load_mesh(path)
         return cls(name=name, mesh=mesh, **kwargs)
 
     @property
-    def implicit(self):
+    def implicit(self) -> MeshImplicit:
         """The mesh's signed distance function, its tree built on first use only."""
         return implicit_of(self.mesh)
 
     @property
-    def size(self):
+    def size(self) -> float:
         """Length of the mesh's bounding box diagonal, in the mesh's units."""
         return float(self.mesh.scale) or 1.0
 
-    def surface(self, name):
+    def surface(self, name: str) -> Surface | MeshImplicit:
         """A named surface; ``"mesh"`` is the mesh's implicit function."""
         if name == "mesh" and "mesh" not in self.surfaces:
             return self.implicit
         return self.surfaces[name]
 
-    def point(self, name):
+    def point(self, name: str) -> np.ndarray:
         """A named point or port origin, ``(3,)`` in part coordinates."""
         if name in self.points:
             return np.asarray(self.points[name], dtype=float)
         return self.ports[name].origin
 
-    def feature_names(self):
+    def feature_names(self) -> list[str]:
         return sorted({*self.ports, *self.points, *self.surfaces, "mesh"})
 
 
-def load_mesh(path):
+def load_mesh(path: str | os.PathLike[str]) -> trimesh.Trimesh:
     """A triangle mesh from any format trimesh reads; raises ValueError where it has no
     faces, a coordinate that is not finite or beyond ``MAX_MAGNITUDE``, or no face of
     nonzero area (``checked_mesh``).
@@ -150,7 +159,7 @@ def load_mesh(path):
     return mesh
 
 
-def checked_mesh(mesh):
+def checked_mesh(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     """The mesh, where the solvers can take it; ValueError otherwise. (trimesh would
     drop the faces of a vertex that is not finite and go on.)"""
     vertices = np.asarray(mesh.vertices)

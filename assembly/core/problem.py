@@ -19,18 +19,30 @@ and gradient ``2 J^T r``; hard terms are kept apart as constraints ``c = 0`` or
 ``c >= 0`` for the methods that enforce them exactly.
 """
 
+from __future__ import annotations
+
 import copy
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Self
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 
 from assembly.core.poses import poses_from_matrices
 from assembly.core.sparse_blocks import block_triplets, stacked_csr
 from energies.rotations import POSE_SIZE, left_jacobian, retract, skew
+from energies.terms import Term
 from energies.tolerances import BOUND_ROUNDOFF
 
+if TYPE_CHECKING:
+    from assembly.core.part import Part
+
 UV_SIZE = 2
+Side = str | None | int | np.integer | Sequence[str | None] | np.ndarray
+"""A side of a term in ``Problem.add``: a part name, ``None`` for the world, a frame
+index, or one of these per instance."""
 
 
 @dataclass(frozen=True)
@@ -51,7 +63,8 @@ class State:
 
 @dataclass(frozen=True)
 class Constraints:
-    """Hard constraints at a state: ``equality = 0`` and ``inequality >= 0``, with Jacobians."""
+    """Hard constraints at a state: ``equality = 0`` and ``inequality >= 0``, with Jacobians
+    (``None`` where only the values were asked for)."""
 
     equality: np.ndarray  # (n_eq,)
     equality_jacobian: sp.csr_matrix  # (n_eq, n)
@@ -59,7 +72,7 @@ class Constraints:
     inequality_jacobian: sp.csr_matrix  # (n_ineq, n)
 
     @classmethod
-    def none(cls, size):
+    def none(cls, size: int) -> Self:
         """No constraints on ``size`` unknowns."""
         empty = sp.csr_matrix((0, size))
         return cls(np.zeros(0), empty, np.zeros(0), empty)
@@ -69,9 +82,9 @@ class Constraints:
 class Binding:
     """One term added to the problem: which parts and parameters its instances read."""
 
-    term: object
-    sides: list  # per side: an int (the same frame for every instance) or an (m,) int array
-    uv_blocks: list  # per uv side: (m,) indices into State.uv
+    term: Term
+    sides: list[int | np.ndarray]  # per side: one frame for every instance, or (m,) frames
+    uv_blocks: list[np.ndarray]  # per uv side: (m,) indices into State.uv
     sqrt_weight: np.ndarray  # (m, 1)
     hard: bool
     label: str
@@ -89,7 +102,7 @@ class Problem:
         all at once.
     """
 
-    def __init__(self, parts, world_from_part=None):
+    def __init__(self, parts: Iterable[Part], world_from_part: npt.ArrayLike | None = None) -> None:
         self.parts = list(parts)
         self.names = [part.name for part in self.parts]
         self.index = {name: i for i, name in enumerate(self.names)}
@@ -104,33 +117,34 @@ class Problem:
             world_from_part = [part.world_from_part for part in self.parts]
         start = np.asarray(world_from_part, dtype=float).reshape(-1, 4, 4)
         self._start_rotations, self._start_translations = poses_from_matrices(start)
-        size_of = {}  # parts that share a mesh share its size
+        size_of: dict[int, Part] = {}  # parts that share a mesh share its size
         for part in self.parts:
             size_of.setdefault(id(part.mesh), part)
         sizes = {key: part.size for key, part in size_of.items()}
         self.sizes = np.array([sizes[id(part.mesh)] for part in self.parts], dtype=float)
-        self.bindings = []
-        self._uv_start = []
-        self._layouts = {}
-        self._frames_cache = None
+        self.bindings: list[Binding] = []
+        self._uv_start: list[np.ndarray] = []
+        self._layouts: dict[tuple[int, ...], tuple] = {}
+        self._frames_cache: tuple[State, tuple] | None = None
         self._shapes()
 
     def _shapes(self):
         """End frames and parameters of the parts with shapes."""
-        shaped = [i for i, part in enumerate(self.parts) if part.shape is not None]
+        shapes = {i: part.shape for i, part in enumerate(self.parts) if part.shape is not None}
+        shaped = list(shapes)
         self.frame_part = np.concatenate([np.arange(self.world + 1), shaped]).astype(np.int64)
         self.end_frame = {i: self.world + 1 + k for k, i in enumerate(shaped)}
-        parameters = [(i, p) for i in shaped for p in self.parts[i].shape.parameters]
+        parameters = [(i, p) for i in shaped for p in shapes[i].parameters]
         self.parameters = [p for _, p in parameters]
         self.parameter_part = np.array([i for i, _ in parameters], dtype=np.int64)
         self._parameter_start = np.array([p.value for p in self.parameters], dtype=float)
         self.lower = np.array([p.lower for p in self.parameters], dtype=float)
         self.upper = np.array([p.upper for p in self.parameters], dtype=float)
         self._set_free(np.array([p.free for p in self.parameters], dtype=bool))
-        groups = {}
+        groups: dict[Callable, tuple[list, list, list]] = {}
         first = 0
         for k, i in enumerate(shaped):
-            shape = self.parts[i].shape
+            shape = shapes[i]
             count = len(shape.parameters)
             entry = groups.setdefault(shape.placement, ([], [], []))
             entry[0].append(self.world + 1 + k)
@@ -148,20 +162,20 @@ class Problem:
         self.parameter_column[free] = self.parameter_offset + np.arange(int(free.sum()))
 
     @property
-    def pose_size(self):
+    def pose_size(self) -> int:
         return POSE_SIZE * len(self.free_parts)
 
     @property
-    def parameter_offset(self):
+    def parameter_offset(self) -> int:
         """The first column of the parameters, after the poses and the uv pairs."""
         return self.pose_size + UV_SIZE * len(self._uv_start)
 
     @property
-    def size(self):
+    def size(self) -> int:
         """Number of unknowns."""
         return self.parameter_offset + int(np.count_nonzero(self.parameter_free))
 
-    def with_parameters(self, values, fixed):
+    def with_parameters(self, values: npt.ArrayLike, fixed: npt.ArrayLike) -> Problem:
         """The same problem with the parameters ``fixed (Q,) bool`` held at ``values
         (Q,)``, and the others free as before. The bindings are shared: the new problem
         must not be added to. A state of either problem has the shapes of the other's,
@@ -173,7 +187,16 @@ class Problem:
         other._set_free(self.parameter_free & ~np.asarray(fixed, dtype=bool))
         return other
 
-    def add(self, term, parts, weight=1.0, hard=False, uv=(), label=None, order=None):
+    def add(
+        self,
+        term: Term,
+        parts: Sequence[Side],
+        weight: npt.ArrayLike = 1.0,
+        hard: bool = False,
+        uv: Sequence[npt.ArrayLike] = (),
+        label: str | None = None,
+        order: npt.ArrayLike | None = None,
+    ) -> Binding:
         """Bind a term to parts.
 
         Parameters
@@ -237,13 +260,13 @@ class Problem:
 
     # states
 
-    def initial_state(self):
+    def initial_state(self) -> State:
         rotations = np.concatenate([self._start_rotations, np.eye(3)[None]])
         translations = np.concatenate([self._start_translations, np.zeros((1, 3))])
         uv = np.array(self._uv_start, dtype=float).reshape(-1, UV_SIZE)
         return State(rotations, translations, uv, self._parameter_start.copy())
 
-    def retract(self, state, delta):
+    def retract(self, state: State, delta: npt.ArrayLike) -> State:
         """The state moved by an increment ``delta (n,)``: poses by the retraction, uv
         added, free parameters added and clipped to their bounds."""
         delta = np.asarray(delta, dtype=float)
@@ -261,7 +284,7 @@ class Problem:
         )
         return State(rotations, translations, uv, parameters)
 
-    def at_bounds(self, state, direction):
+    def at_bounds(self, state: State, direction: np.ndarray) -> np.ndarray:
         """``(n,)`` bool: the free parameters at a bound that ``direction (n,)`` would
         cross (below the lower one where it falls, above the upper where it rises)."""
         out = np.zeros(self.size, dtype=bool)
@@ -272,30 +295,30 @@ class Problem:
         )
         return out
 
-    def project_gradient(self, state, gradient):
+    def project_gradient(self, state: State, gradient: np.ndarray) -> np.ndarray:
         """The gradient without the components that point out of the bounds: zero where
         a free parameter at a bound would have to cross it to descend."""
         return np.where(self.at_bounds(state, -gradient), 0.0, gradient)
 
-    def bound_constraints(self, state):
+    def bound_constraints(self, state: State) -> Constraints:
         """The finite bounds of the free parameters as ``Constraints`` (inequalities only):
         ``q - lower >= 0`` and ``upper - q >= 0``."""
         free = np.flatnonzero(self.parameter_free)
         columns = self.parameter_column[free]
         q = state.parameters[free]
-        values, cols, signs = [], [], []
+        value_parts, col_parts, sign_parts = [], [], []
         for bound, sign in ((self.lower[free], 1.0), (self.upper[free], -1.0)):
             finite = np.isfinite(bound)
-            values.append(sign * (q[finite] - bound[finite]))
-            cols.append(columns[finite])
-            signs.append(np.full(int(finite.sum()), sign))
-        values, cols, signs = (np.concatenate(a) for a in (values, cols, signs))
+            value_parts.append(sign * (q[finite] - bound[finite]))
+            col_parts.append(columns[finite])
+            sign_parts.append(np.full(int(finite.sum()), sign))
+        values, cols, signs = (np.concatenate(a) for a in (value_parts, col_parts, sign_parts))
         rows = np.arange(values.size)
         jacobian = sp.csr_matrix((signs, (rows, cols)), shape=(values.size, self.size))
         empty = sp.csr_matrix((0, self.size))
         return Constraints(np.zeros(0), empty, values, jacobian)
 
-    def active_bounds(self, state):
+    def active_bounds(self, state: State) -> list[tuple[int, str]]:
         """``[(parameter index, "min" | "max")]`` of the free parameters at a bound."""
         out = []
         for k in np.flatnonzero(self.parameter_free):
@@ -306,11 +329,11 @@ class Problem:
                 out.append((int(k), "max"))
         return out
 
-    def parameter_name(self, k):
+    def parameter_name(self, k: int | np.integer) -> str:
         """``part.name`` of parameter ``k``, e.g. ``spool.length``."""
         return f"{self.names[self.parameter_part[k]]}.{self.parameters[k].name}"
 
-    def retraction_jacobian(self, delta):
+    def retraction_jacobian(self, delta: npt.ArrayLike) -> sp.csr_matrix:
         """``(n, n)`` CSR: world increments at ``retract(s, delta)`` per unit change of ``delta``.
 
         ``retract(s, delta)`` is a chart around ``s``; methods that run in the chart
@@ -335,10 +358,10 @@ class Problem:
         )
 
     @property
-    def has_hard(self):
+    def has_hard(self) -> bool:
         return any(b.hard for b in self.bindings)
 
-    def world_from_part(self, state):
+    def world_from_part(self, state: State) -> np.ndarray:
         """``(P, 4, 4)``: ``world_from_part`` of every part in order, fixed ones too."""
         out = np.zeros((len(self.parts), 4, 4))
         out[:, :3, :3] = state.rotations[: self.world]
@@ -346,11 +369,11 @@ class Problem:
         out[:, 3, 3] = 1.0
         return out
 
-    def poses(self, state):
+    def poses(self, state: State) -> dict[str, np.ndarray]:
         """``{part name: world_from_part (4, 4)}`` of every part, fixed ones too."""
         return dict(zip(self.names, self.world_from_part(state), strict=True))
 
-    def variable_scale(self):
+    def variable_scale(self) -> np.ndarray:
         """Typical size of each unknown: the part's size for translations and lengths, 1
         for the rest (radians, surface parameters)."""
         scale = np.ones(self.size)
@@ -360,7 +383,7 @@ class Problem:
         scale[self.parameter_column[free[lengths]]] = self.sizes[self.parameter_part[free[lengths]]]
         return scale
 
-    def block_sizes(self):
+    def block_sizes(self) -> np.ndarray:
         """Sizes of the unknowns' blocks in column order: 6 per free part, 2 per uv pair,
         then the free parameters of each part with a shape."""
         parts = self.parameter_part[self.parameter_free]
@@ -373,12 +396,12 @@ class Problem:
             ]
         ).astype(np.int64)
 
-    def column_blocks(self):
+    def column_blocks(self) -> np.ndarray:
         """``(n,)`` the block of each unknown, in the order of ``block_sizes``."""
         sizes = self.block_sizes()
         return np.repeat(np.arange(sizes.size), sizes)
 
-    def column_names(self):
+    def column_names(self) -> list[str]:
         """A readable name per unknown, e.g. ``elbow.tx``, ``uv3.u`` or ``spool.length``."""
         names = []
         for i in self.free_parts:
@@ -390,7 +413,9 @@ class Problem:
 
     # evaluation
 
-    def frames(self, state):
+    def frames(
+        self, state: State
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Poses of every frame at a state, and what their Jacobians need.
 
         Returns ``(rotations (G, 3, 3), translations (G, 3), levers (G, 3), velocities
@@ -502,32 +527,32 @@ class Problem:
             return residual
         return residual, stacked_csr(triplets, n_rows, self.size)
 
-    def soft(self):
+    def soft(self) -> list[Binding]:
         return [b for b in self.bindings if not b.hard]
 
-    def hard(self):
+    def hard(self) -> list[Binding]:
         return [b for b in self.bindings if b.hard]
 
-    def evaluate(self, state):
+    def evaluate(self, state: State) -> tuple[np.ndarray, sp.csr_matrix]:
         """Weighted soft residual ``r (N,)`` and its Jacobian ``J (N, n)`` (CSR)."""
         return self._stack(self.soft(), state, clamp=True)
 
-    def residual(self, state):
+    def residual(self, state: State) -> np.ndarray:
         """The weighted soft residual ``r (N,)`` alone, without the Jacobian."""
         return self._stack(self.soft(), state, clamp=True, jacobian=False)
 
-    def jacobian(self, state):
+    def jacobian(self, state: State) -> sp.csr_matrix:
         return self.evaluate(state)[1]
 
-    def energy(self, state):
+    def energy(self, state: State) -> float:
         r = self.residual(state)
         return float(r @ r)
 
-    def gradient(self, state):
+    def gradient(self, state: State) -> np.ndarray:
         r, jac = self.evaluate(state)
         return 2.0 * (jac.T @ r)
 
-    def constraints(self, state, jacobian=True):
+    def constraints(self, state: State, jacobian: bool = True) -> Constraints:
         """Hard constraints at a state (weights do not apply to them).
 
         With ``jacobian=False`` only the values, as ``Constraints`` with empty Jacobians.
@@ -539,7 +564,7 @@ class Problem:
             parts[inequality] = stacked if jacobian else (stacked, None)
         return Constraints(*parts[False], *parts[True])
 
-    def rows(self, state):
+    def rows(self, state: State) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray]:
         """Every term's rows, soft and hard, unweighted, for rank analysis.
 
         Inequality rows count only where violated. Returns ``(values (N,), jacobian
@@ -552,12 +577,12 @@ class Problem:
         owner = np.repeat(np.arange(which.size), sizes)
         return values, jacobian, owner
 
-    def instances(self):
+    def instances(self) -> tuple[np.ndarray, np.ndarray]:
         """``(binding index (K,), instance index (K,))`` of every instance, in row order."""
         _, _, which, instance = self._layout(self.bindings)
         return which, instance
 
-    def instance_residuals(self, state):
+    def instance_residuals(self, state: State) -> list[np.ndarray]:
         """Per binding, the norm ``|c|`` of each instance (violation for inequalities)."""
         out = []
         for binding in self.bindings:

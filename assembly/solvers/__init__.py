@@ -13,16 +13,18 @@ documents its own.
 """
 
 import difflib
+from typing import Any
 
 from assembly.core.limits import GLOBAL_SECONDS
 from assembly.solvers.base import run
 from assembly.solvers.descent import ConjugateGradient, SteepestDescent
 from assembly.solvers.newton import LevenbergMarquardt
 from assembly.solvers.nlopt_adapter import NloptSolver, algorithm_names
+from assembly.solvers.protocols import Problem, Solver, State
 from assembly.solvers.result import Iteration, SolveResult, Termination
 from assembly.solvers.sqp import SQP
 
-SOLVERS = {
+SOLVERS: dict[str, Solver] = {
     solver.name: solver
     for solver in (SteepestDescent(), ConjugateGradient(), LevenbergMarquardt(), SQP())
 }
@@ -38,7 +40,7 @@ __all__ = [
 ]
 
 
-def time_limit(method, max_seconds=None):
+def time_limit(method: str, max_seconds: float | None = None) -> float | None:
     """``max_seconds``, or where it is ``None`` the default of ``method``:
     ``GLOBAL_SECONDS`` for a global nlopt algorithm, else none."""
     if max_seconds is not None:
@@ -47,11 +49,11 @@ def time_limit(method, max_seconds=None):
     return GLOBAL_SECONDS if getattr(solver, "global_", False) else None
 
 
-def method_names():
+def method_names() -> list[str]:
     return [*SOLVERS, "nlopt:<ALGORITHM>"]
 
 
-def get_solver(method):
+def get_solver(method: str) -> Solver | NloptSolver:
     """The solver of a method name; ValueError with the closest name for a typo."""
     if method in SOLVERS:
         return SOLVERS[method]
@@ -68,7 +70,9 @@ def get_solver(method):
     raise ValueError(f"unknown method {method!r}{hint} (known: {', '.join(method_names())})")
 
 
-def solve(problem, method="newton", state=None, **options):
+def solve(
+    problem: Problem, method: str = "newton", state: State = None, **options: Any
+) -> SolveResult:
     """Minimize a problem's energy (subject to its hard constraints) from ``state``.
 
     Returns a ``SolveResult`` whose fields are the same for every method.

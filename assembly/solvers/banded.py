@@ -6,11 +6,23 @@ unknowns and constraint rows are ordered by time, LAPACK's band LU with partial
 pivoting costs ``O(N kl (kl + ku))`` with no analysis at all.
 """
 
+from collections.abc import Callable, Sequence
+from typing import Protocol, Self
+
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 from scipy.linalg import lapack
 
 MAX_BANDWIDTH = 64  # wider than this, a sparse LU is the better tool
+
+
+class Factor(Protocol):
+    """A factorization of a square matrix: SuperLU's, or ``BandedLU``."""
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """The solution ``(N,)`` or ``(N, k)`` for a right-hand side of that shape."""
+        ...
 
 
 class NotBanded(ValueError):
@@ -25,7 +37,7 @@ class BandedLU:
     ``np.linalg.LinAlgError`` when ``A`` is exactly singular.
     """
 
-    def __init__(self, matrix, order):
+    def __init__(self, matrix: sp.spmatrix, order: npt.ArrayLike) -> None:
         matrix = sp.coo_matrix(matrix)
         self._start(matrix.shape[0], order)
         cols = self.position[matrix.col]
@@ -37,7 +49,12 @@ class BandedLU:
         self._factor(band.reshape(self.size, self.height).T)  # Fortran order, as gbtrf keeps it
 
     @classmethod
-    def from_entries(cls, size, order, entries):
+    def from_entries(
+        cls,
+        size: int,
+        order: npt.ArrayLike,
+        entries: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    ) -> Self:
         """The factor of the ``(size, size)`` matrix given as families ``(rows, cols, values)``.
 
         Entries of different families add up; within a family no ``(row, col)`` repeats.
@@ -78,7 +95,7 @@ class BandedLU:
         if info != 0:
             raise np.linalg.LinAlgError(f"exactly singular at pivot {info}")
 
-    def solve(self, rhs):
+    def solve(self, rhs: npt.ArrayLike) -> np.ndarray:
         """``A^{-1} rhs`` for ``rhs (N,)`` or ``(N, k)``."""
         rhs = np.asarray(rhs, dtype=float)
         permuted = np.asfortranarray(rhs[self.order].reshape(rhs.shape[0], -1))
@@ -88,7 +105,9 @@ class BandedLU:
         return solution[self.position].reshape(rhs.shape)
 
 
-def refined_solve(factor, product, rhs, largest):
+def refined_solve(
+    factor: Factor, product: Callable[[np.ndarray], np.ndarray], rhs: np.ndarray, largest: float
+) -> np.ndarray:
     """``factor.solve(rhs)`` and one step of iterative refinement, where it is needed.
 
     ``product(x)`` is the matrix times ``x`` and ``largest`` its largest entry; the step

@@ -14,10 +14,14 @@ them, which every stopping test reads), ``at_bounds(state, direction)`` and
 
 import time
 from dataclasses import dataclass, field, replace
+from typing import Any, cast
 
 import numpy as np
+import scipy.sparse as sp
 
+from assembly.core.problem import Constraints
 from assembly.solvers.escape import escape
+from assembly.solvers.protocols import ConstrainedProblem, Options, Problem, Solver, State
 from assembly.solvers.result import Iteration, SolveResult, Termination
 from energies.tolerances import (
     ARMIJO,
@@ -28,7 +32,7 @@ from energies.tolerances import (
     STEP_TOLERANCE,
 )
 
-DEFAULTS = {
+DEFAULTS: Options = {
     "tolerance": DEFAULT_TOLERANCE,
     "max_iterations": 200,
     "gradient_tolerance": GRADIENT_TOLERANCE,
@@ -44,7 +48,7 @@ DEFAULTS = {
 class Stop(Exception):  # noqa: N818
     """Raised by an update that can make no more progress."""
 
-    def __init__(self, termination, message):
+    def __init__(self, termination: Termination, message: str) -> None:
         super().__init__(message)
         self.termination = termination
         self.message = message
@@ -59,39 +63,39 @@ class Iterate:
     constraints at ``state`` where the problem has any.
     """
 
-    state: object
+    state: State
     residual: np.ndarray
-    jacobian: object
+    jacobian: sp.csr_matrix
     energy: float
     gradient: np.ndarray
     violation: float = 0.0
     step: float = 0.0
-    memory: dict = field(default_factory=dict)
+    memory: dict[str, Any] = field(default_factory=dict)
 
 
 class Counted:
     """A problem whose evaluations are counted: one per state whose residual is computed."""
 
-    def __init__(self, problem):
+    def __init__(self, problem: Problem) -> None:
         self.problem = problem
         self.evaluations = 0
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Any:
         return getattr(self.problem, name)
 
-    def evaluate(self, state):
+    def evaluate(self, state: State) -> tuple[np.ndarray, sp.csr_matrix]:
         self.evaluations += 1
         return self.problem.evaluate(state)
 
-    def residual(self, state):
+    def residual(self, state: State) -> np.ndarray:
         self.evaluations += 1
         return self.problem.residual(state)
 
-    def energy(self, state):
+    def energy(self, state: State) -> float:
         residual = self.residual(state)
         return float(residual @ residual)
 
-    def iterate(self, state, counted=False, **memory):
+    def iterate(self, state: State, counted: bool = False, **memory: Any) -> Iterate:
         """An ``Iterate`` at ``state``: residual, Jacobian, energy and gradient.
 
         ``counted``: the residual at ``state`` was already counted (a trial step that is
@@ -104,7 +108,7 @@ class Counted:
             gradient = self.problem.project_gradient(state, gradient)
         violation = 0.0
         if getattr(self.problem, "has_hard", False):
-            memory["constraints"] = self.problem.constraints(state)
+            memory["constraints"] = cast(ConstrainedProblem, self.problem).constraints(state)
             violation = constraint_violation(memory["constraints"])
         return Iterate(
             state,
@@ -117,13 +121,13 @@ class Counted:
         )
 
 
-def constraint_violation(constraints):
+def constraint_violation(constraints: Constraints) -> float:
     """Largest violation ``max(|c_eq|, max(0, -c_ineq))`` of hard constraints."""
     parts = [np.abs(constraints.equality), np.maximum(0.0, -constraints.inequality)]
     return float(max((p.max() for p in parts if p.size), default=0.0))
 
 
-def options_with_defaults(options, extra):
+def options_with_defaults(options: Options, extra: Options) -> Options:
     """The shared options merged with a method's own; unknown names are refused."""
     merged = {**DEFAULTS, **extra}
     unknown = sorted(set(options) - set(merged))
@@ -135,11 +139,13 @@ def options_with_defaults(options, extra):
     return merged
 
 
-def scaled_gradient_norm(problem, gradient):
+def scaled_gradient_norm(problem: Problem, gradient: np.ndarray) -> float:
     return float(np.linalg.norm(problem.variable_scale() * gradient))
 
 
-def stopping_test(problem, iterate, iterations, options):
+def stopping_test(
+    problem: Problem, iterate: Iterate, iterations: int, options: Options
+) -> tuple[Termination, str] | None:
     """The reason to stop at this iterate, or ``None`` to go on.
 
     The shared rule of every method: converged when the energy is below ``tolerance``
@@ -166,7 +172,9 @@ def stopping_test(problem, iterate, iterations, options):
     return None
 
 
-def stalled(problem, iterate, termination, message, options):
+def stalled(
+    problem: Problem, iterate: Iterate, termination: Termination, message: str, options: Options
+) -> tuple[Termination, str]:
     """How a run that can make no more progress ended, the same for every method.
 
     Converged when the energy is below the tolerance; stationary (a conflict) when
@@ -185,12 +193,12 @@ def stalled(problem, iterate, termination, message, options):
 LEAVABLE = (Termination.STATIONARY, Termination.SMALL_STEP)
 
 
-def past_time_limit(options):
+def past_time_limit(options: Options) -> tuple[Termination, str]:
     """The stop of a run that reached ``max_seconds``."""
     return Termination.TIME_LIMIT, f"stopped at the time limit of {options['max_seconds']:g} s"
 
 
-def run(solver, problem, state=None, **options):
+def run(solver: Solver, problem: Problem, state: State = None, **options: Any) -> SolveResult:
     """Minimize with ``solver`` from ``state`` (the problem's start by default).
 
     Where the run would end stationary or stalled with energy left, ``escape`` looks
@@ -253,7 +261,7 @@ def run(solver, problem, state=None, **options):
     )
 
 
-def record(problem, iterate):
+def record(problem: Problem, iterate: Iterate) -> Iteration:
     return Iteration(
         iterate.energy,
         scaled_gradient_norm(problem, iterate.gradient),
@@ -264,8 +272,16 @@ def record(problem, iterate):
 
 
 def finish(
-    method, problem, iterate, initial_energy, termination, message, iterations, start, history
-):
+    method: str,
+    problem: Counted,
+    iterate: Iterate,
+    initial_energy: float,
+    termination: Termination,
+    message: str,
+    iterations: int,
+    start: float,
+    history: list[Iteration],
+) -> SolveResult:
     """The ``SolveResult`` of a run that ended at ``iterate``."""
     poses = problem.poses(iterate.state) if hasattr(problem.problem, "poses") else None
     return SolveResult(
@@ -285,7 +301,15 @@ def finish(
     )
 
 
-def armijo(problem, iterate, direction, initial_step, shrink=0.5, c1=ARMIJO, max_trials=50):
+def armijo(
+    problem: Counted,
+    iterate: Iterate,
+    direction: np.ndarray,
+    initial_step: float,
+    shrink: float = 0.5,
+    c1: float = ARMIJO,
+    max_trials: int = 50,
+) -> tuple[Iterate, float]:
     """Backtracking line search: the first ``a = initial_step shrink^k`` with sufficient decrease.
 
     ``direction (n,)`` is a descent direction in increment coordinates. Returns the new
@@ -305,7 +329,7 @@ def armijo(problem, iterate, direction, initial_step, shrink=0.5, c1=ARMIJO, max
     raise Stop(Termination.SMALL_STEP, "the line search found no decrease")
 
 
-def model_step(iterate, direction):
+def model_step(iterate: Iterate, direction: np.ndarray) -> float:
     """Step along ``direction`` that minimizes the Gauss-Newton model ``|r + a J d|^2``."""
     jd = iterate.jacobian @ direction
     curvature = float(jd @ jd)

@@ -14,6 +14,7 @@ Increments follow ``energies.rotations``: ``R <- Exp(w) R``, ``t <- t + v``.
 """
 
 import time
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -37,8 +38,15 @@ class PosesResult(NamedTuple):
 
 
 def solve_poses(
-    evaluate, weigh, rotations, translations, iterations, length, step_tolerance, deadline=None
-):
+    evaluate: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    weigh: Callable[[np.ndarray], np.ndarray],
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    iterations: int,
+    length: float,
+    step_tolerance: float,
+    deadline: float | None = None,
+) -> PosesResult:
     """Minimize ``sum_i w_ki r_ki^2`` for each pose ``k``.
 
     Parameters

@@ -15,18 +15,21 @@ Each step starts at the minimizer of the Gauss-Newton model along the direction 
 backtracks (Armijo) from there.
 """
 
+from collections.abc import Callable
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from assembly.solvers.base import Stop, armijo, model_step
+from assembly.solvers.base import Counted, Iterate, Stop, armijo, model_step
+from assembly.solvers.protocols import Options, Problem, State
 from assembly.solvers.result import Termination
 from energies.tolerances import ILU_DROP, METRIC_FLOOR, TINY
 
 PRECONDITIONERS = ("blocks", "incomplete", "none")
 
 
-def check_preconditioner(name, options):
+def check_preconditioner(name: str, options: Options) -> None:
     if options["preconditioner"] not in PRECONDITIONERS:
         raise ValueError(
             f"{name}: preconditioner is one of {', '.join(PRECONDITIONERS)}, "
@@ -34,7 +37,9 @@ def check_preconditioner(name, options):
         )
 
 
-def metric_inverse(problem, iterate, options):
+def metric_inverse(
+    problem: Problem, iterate: Iterate, options: Options
+) -> Callable[[np.ndarray], np.ndarray]:
     """A function ``g (n,) -> M^-1 g`` of the method's metric at ``iterate``."""
     inverse_scale = problem.variable_scale() ** 2
     if options["preconditioner"] == "none":
@@ -60,13 +65,13 @@ def metric_inverse(problem, iterate, options):
 class SteepestDescent:
     name = "sd"
     takes_hard = False
-    options = {"preconditioner": "blocks"}
+    options: Options = {"preconditioner": "blocks"}
 
-    def init_state(self, problem, state, options):
+    def init_state(self, problem: Counted, state: State, options: Options) -> Iterate:
         check_preconditioner(self.name, options)
         return problem.iterate(state)
 
-    def update(self, problem, iterate, options):
+    def update(self, problem: Counted, iterate: Iterate, options: Options) -> Iterate:
         direction = -metric_inverse(problem, iterate, options)(iterate.gradient)
         new, _ = armijo(problem, iterate, direction, model_step(iterate, direction))
         return new
@@ -83,9 +88,9 @@ class ConjugateGradient:
 
     name = "cg"
     takes_hard = False
-    options = {"beta": "pr", "restart": None, "preconditioner": "blocks"}
+    options: Options = {"beta": "pr", "restart": None, "preconditioner": "blocks"}
 
-    def init_state(self, problem, state, options):
+    def init_state(self, problem: Counted, state: State, options: Options) -> Iterate:
         if options["beta"] not in ("pr", "fr"):
             raise ValueError(f"cg: beta is 'pr' or 'fr', got {options['beta']!r}")
         check_preconditioner(self.name, options)
@@ -93,7 +98,7 @@ class ConjugateGradient:
         iterate.memory.update(direction=None, since_restart=0)
         return iterate
 
-    def update(self, problem, iterate, options):
+    def update(self, problem: Counted, iterate: Iterate, options: Options) -> Iterate:
         preconditioned = metric_inverse(problem, iterate, options)(iterate.gradient)
         steepest = -preconditioned
         previous = iterate.memory["direction"]

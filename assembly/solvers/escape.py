@@ -14,10 +14,17 @@ of the rows with the largest values, by central differences of the exact gradien
 it. Random probes follow where the curvature shows no way down.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Literal, cast, overload
+
 import numpy as np
 import scipy.sparse as sp
 
 from energies.tolerances import ESCAPE_DECREASE, NEGATIVE_CURVATURE
+
+if TYPE_CHECKING:
+    from assembly.solvers.protocols import ConstrainedProblem, Problem, State
 
 SUBSPACE = 48  # unknowns whose Hessian is differenced: 2 * SUBSPACE gradient evaluations
 DIFFERENCE = 1e-4  # scaled step of the central differences
@@ -25,7 +32,19 @@ STEPS = 2.0 ** -np.arange(-1, 12)  # scaled steps tried along a direction of neg
 PROBE = 1e-2  # scaled length of a random probe
 
 
-def measure(problem, state, jacobian=True):
+@overload
+def measure(
+    problem: Problem, state: State, jacobian: Literal[True] = True
+) -> tuple[np.ndarray, sp.csr_matrix]: ...
+
+
+@overload
+def measure(problem: Problem, state: State, jacobian: Literal[False]) -> np.ndarray: ...
+
+
+def measure(
+    problem: Problem, state: State, jacobian: bool = True
+) -> np.ndarray | tuple[np.ndarray, sp.csr_matrix]:
     """``F``'s residual ``(N,)`` (and its Jacobian ``(N, n)`` CSR with ``jacobian``)."""
     if jacobian:
         values, matrix = problem.evaluate(state)
@@ -33,7 +52,7 @@ def measure(problem, state, jacobian=True):
         values, matrix = problem.residual(state), None
     if not getattr(problem, "has_hard", False):
         return (values, matrix) if jacobian else values
-    constraints = problem.constraints(state, jacobian=jacobian)
+    constraints = cast("ConstrainedProblem", problem).constraints(state, jacobian=jacobian)
     violated = constraints.inequality < 0
     values = np.concatenate(
         [values, constraints.equality, np.where(violated, constraints.inequality, 0.0)]
@@ -44,7 +63,7 @@ def measure(problem, state, jacobian=True):
     return values, sp.vstack([matrix, constraints.equality_jacobian, inequality], format="csr")
 
 
-def escape(problem, state, rng):
+def escape(problem: Problem, state: State, rng: np.random.Generator) -> tuple[State, float] | None:
     """``(state, scaled step length)`` of lower ``F`` near a stationary ``state``, or ``None``."""
     if problem.size == 0:
         return None
@@ -110,7 +129,7 @@ def _negative_curvature(problem, state, columns, scale):
         hessian[:, k] = (forward - backward)[columns] * scale[columns] / (2.0 * DIFFERENCE)
     eigenvalues, vectors = np.linalg.eigh(0.5 * (hessian + hessian.T))
     floor = -NEGATIVE_CURVATURE * max(1.0, float(np.abs(eigenvalues).max()))
-    directions = []
+    directions: list[np.ndarray] = []
     for value, vector in zip(eigenvalues, vectors.T, strict=True):
         if value < floor and len(directions) < 3:
             direction = np.zeros(problem.size)

@@ -32,7 +32,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from assembly.solvers.base import Stop
+from assembly.solvers.base import Counted, Iterate, Stop
+from assembly.solvers.protocols import Options, Problem, State
 from assembly.solvers.result import Termination
 from energies.tolerances import (
     BLOCK_FLOOR,
@@ -49,7 +50,7 @@ from energies.tolerances import (
 class LevenbergMarquardt:
     name = "newton"
     takes_hard = False
-    options = {
+    options: Options = {
         "damping": INITIAL_DAMPING,
         "min_damping": MIN_DAMPING,
         "linear_solver": "auto",
@@ -57,14 +58,14 @@ class LevenbergMarquardt:
         "max_rejections": 30,
     }
 
-    def init_state(self, problem, state, options):
+    def init_state(self, problem: Counted, state: State, options: Options) -> Iterate:
         if options["linear_solver"] not in ("auto", "direct", "cg"):
             raise ValueError("newton: linear_solver is 'auto', 'direct' or 'cg'")
         iterate = problem.iterate(state)
         iterate.memory.update(damping=options["damping"], start_norm=np.sqrt(iterate.energy))
         return iterate
 
-    def update(self, problem, iterate, options):
+    def update(self, problem: Counted, iterate: Iterate, options: Options) -> Iterate:
         jac = iterate.jacobian
         rhs = -(jac.T @ iterate.residual)
         if hasattr(problem, "at_bounds"):
@@ -102,7 +103,7 @@ class LevenbergMarquardt:
         raise Stop(Termination.SMALL_STEP, "no damped Gauss-Newton step lowers the energy")
 
 
-def marquardt_scaling(problem, normal):
+def marquardt_scaling(problem: Problem, normal: sp.csr_matrix) -> np.ndarray:
     """``(n,)`` diagonal ``D`` of the damping: ``diag(J^T J)``, floored per block (see above)."""
     scale = problem.variable_scale()
     scaled = normal.diagonal() * scale**2
@@ -116,7 +117,7 @@ def marquardt_scaling(problem, normal):
     return np.maximum(scaled, floor) / scale**2
 
 
-def solve_spd(matrix, rhs, options):
+def solve_spd(matrix: sp.spmatrix, rhs: np.ndarray, options: Options) -> np.ndarray:
     """Solve a sparse symmetric positive definite system by the configured method."""
     method = options["linear_solver"]
     if method == "auto":

@@ -9,6 +9,7 @@ Return codes and nlopt's exceptions map to ``Termination`` here and nowhere else
 """
 
 import time
+from typing import Any, cast
 
 import nlopt
 import numpy as np
@@ -23,7 +24,8 @@ from assembly.solvers.base import (
     stalled,
 )
 from assembly.solvers.escape import escape
-from assembly.solvers.result import Termination
+from assembly.solvers.protocols import ConstrainedProblem, Options, Problem, State
+from assembly.solvers.result import SolveResult, Termination
 from energies.tolerances import (
     LEAST_SECONDS,
     NLOPT_CONSTRAINT_SHARE,
@@ -65,7 +67,7 @@ NEEDS_LOCAL = {
 }
 
 
-def algorithm_names():
+def algorithm_names() -> list[str]:
     return sorted(
         n
         for n in dir(nlopt)
@@ -77,9 +79,9 @@ class NloptSolver:
     """``nlopt:<ALGORITHM>``, e.g. ``nlopt:LD_LBFGS`` or ``nlopt:LD_SLSQP``."""
 
     takes_hard = True
-    options = {"max_evaluations": None, "bounds": None}
+    options: Options = {"max_evaluations": None, "bounds": None}
 
-    def __init__(self, algorithm):
+    def __init__(self, algorithm: str) -> None:
         if algorithm not in algorithm_names():
             raise ValueError(f"unknown nlopt algorithm {algorithm!r}")
         self.algorithm = algorithm
@@ -87,11 +89,11 @@ class NloptSolver:
         self.derivative_free = algorithm.split("_")[0] in ("LN", "GN")
         self.global_ = algorithm.split("_")[0] in ("GN", "GD", "G")
 
-    def check_hard(self, problem):
+    def check_hard(self, problem: Problem) -> None:
         """Refuse hard constraints of kinds the algorithm cannot take (ValueError)."""
         if not getattr(problem, "has_hard", False):
             return
-        constraints = problem.constraints(problem.initial_state())
+        constraints = cast(ConstrainedProblem, problem).constraints(problem.initial_state())
         if constraints.equality.size and self.algorithm not in TAKES_EQUALITY:
             raise ValueError(
                 f"method {self.name!r} cannot take hard equality constraints; nlopt "
@@ -103,7 +105,7 @@ class NloptSolver:
                 f"algorithms that do: {', '.join(sorted(TAKES_INEQUALITY))} (or use 'sqp')"
             )
 
-    def solve(self, problem, state=None, **options):
+    def solve(self, problem: Problem, state: State = None, **options: Any) -> SolveResult:
         """Minimize as ``base.run`` does, with nlopt's algorithm between escapes.
 
         An iteration is an evaluation that improves on the best point so far: lower
@@ -158,7 +160,7 @@ class NloptSolver:
         cache = {np.zeros(n).tobytes(): (start, problem.retraction_jacobian(np.zeros(n)))}
         tolerance = options["constraint_tolerance"]
         best = {"iterate": start, "x": np.zeros(n)}
-        stop = {"reason": None}
+        stop: dict[str, tuple[Termination, str] | None] = {"reason": None}
         # the objective reaches the optimizer through this list, emptied after the run:
         # nlopt holds the objective in C++, where a cycle through it is never collected
         # (it would keep the problem and its distance trees alive past the exit)

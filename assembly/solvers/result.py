@@ -2,6 +2,7 @@
 
 import enum
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +19,7 @@ class Termination(enum.Enum):
     FAILED = "failed"  # the method itself failed (nlopt's error codes)
 
     @property
-    def success(self):
+    def success(self) -> bool:
         return self is Termination.CONVERGED
 
 
@@ -30,7 +31,7 @@ class Iteration:
     gradient_norm: float
     step: float
     violation: float
-    state: object = field(repr=False)
+    state: Any = field(repr=False)
 
 
 @dataclass
@@ -46,23 +47,23 @@ class SolveResult:
     method: str
     termination: Termination
     message: str
-    state: object
-    poses: dict | None
+    state: Any
+    poses: dict[str, np.ndarray] | None
     initial_energy: float
     energy: float
     violation: float
-    residuals: list
+    residuals: list[np.ndarray]
     iterations: int
     evaluations: int
     seconds: float
-    history: list
+    history: list[Iteration]
 
     @property
-    def success(self):
+    def success(self) -> bool:
         return self.termination.success
 
     @property
-    def status(self):
+    def status(self) -> str:
         """``converged``, ``conflicting`` or ``not_converged``, as report files say it."""
         if self.termination is Termination.CONVERGED:
             return "converged"
@@ -70,7 +71,7 @@ class SolveResult:
             return "conflicting"
         return "not_converged"
 
-    def brief_report(self):
+    def brief_report(self) -> str:
         return (
             f"{self.method}: {self.termination.value} after {self.iterations} iterations "
             f"({self.evaluations} evaluations, {self.seconds:.3f} s); energy "
@@ -79,6 +80,6 @@ class SolveResult:
             + f". {self.message}"
         )
 
-    def energies(self):
+    def energies(self) -> np.ndarray:
         """``(iterations + 1,)`` energies of the history, for plots."""
         return np.array([record.energy for record in self.history])

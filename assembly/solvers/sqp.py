@@ -23,13 +23,15 @@ instead of a singular matrix.
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from assembly.core.problem import Constraints
 from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
-from assembly.solvers.base import Stop
+from assembly.solvers.base import Counted, Iterate, Stop
 from assembly.solvers.newton import marquardt_scaling
+from assembly.solvers.protocols import Options, State
 from assembly.solvers.result import Termination
 from energies.tolerances import (
     ARMIJO,
@@ -51,15 +53,15 @@ class KKTSolution:
 
 
 def solve_kkt(
-    hessian,
-    gradient,
-    jacobian,
-    values,
-    regularization=KKT_REGULARIZATION,
-    refinements=3,
-    banded=False,
-    metric=1.0,
-):
+    hessian: sp.spmatrix,
+    gradient: np.ndarray,
+    jacobian: sp.spmatrix,
+    values: np.ndarray,
+    regularization: float = KKT_REGULARIZATION,
+    refinements: int = 3,
+    banded: bool = False,
+    metric: float | np.ndarray = 1.0,
+) -> KKTSolution:
     """The step and multipliers of ``min g^T d + d^T H d / 2`` s.t. ``values + jacobian d = 0``.
 
     Parameters
@@ -188,17 +190,17 @@ def _factor(matrix, order, symmetric):
 
 
 def solve_qp(
-    hessian,
-    gradient,
-    constraints,
-    regularization=KKT_REGULARIZATION,
-    max_changes=100,
-    tolerance=QP_TOLERANCE,
-    metric=1.0,
-    banded=False,
-    active=None,
-    blocks=None,
-):
+    hessian: sp.spmatrix,
+    gradient: np.ndarray,
+    constraints: Constraints,
+    regularization: float = KKT_REGULARIZATION,
+    max_changes: int = 100,
+    tolerance: float = QP_TOLERANCE,
+    metric: float | np.ndarray = 1.0,
+    banded: bool = False,
+    active: np.ndarray | None = None,
+    blocks: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Active-set solution of the QP ``min g^T d + d^T H d / 2`` s.t. ``c_eq + A_eq d = 0``,
     ``c_in + A_in d >= 0``; returns ``(step, mu_eq, mu_in (q,), active rows)``.
 
@@ -296,7 +298,9 @@ def _swapped(used, mu_used, violated, values, blocks):
     return np.union1d(np.delete(used, mine[np.argmin(ratio)]), [row]).astype(np.int64)
 
 
-def independent_rows(rows, blocks=None):
+def independent_rows(
+    rows: npt.ArrayLike, blocks: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
     """The sorted rows of ``rows`` (in order of preference) that are independent in blocks.
 
     ``blocks`` is ``(block (q,), vector (q, w))`` as in ``solve_qp``; a row is kept where
@@ -358,7 +362,7 @@ def _constraints_of(problem, iterate):
     )
 
 
-def l1_violation(constraints):
+def l1_violation(constraints: Constraints) -> float:
     return float(
         np.abs(constraints.equality).sum() + np.maximum(0.0, -constraints.inequality).sum()
     )
@@ -377,14 +381,14 @@ class SQP:
 
     name = "sqp"
     takes_hard = True
-    options = {
+    options: Options = {
         "regularization": KKT_REGULARIZATION,
         "max_backtracks": 40,
         "damping": INITIAL_DAMPING,
         "min_damping": MIN_DAMPING,
     }
 
-    def init_state(self, problem, state, options):
+    def init_state(self, problem: Counted, state: State, options: Options) -> Iterate:
         iterate = problem.iterate(state)
         iterate.memory.update(
             penalty=0.0,
@@ -393,7 +397,7 @@ class SQP:
         )
         return iterate
 
-    def update(self, problem, iterate, options):
+    def update(self, problem: Counted, iterate: Iterate, options: Options) -> Iterate:
         constraints = _constraints_of(problem, iterate)
         soft_gradient = 2.0 * (iterate.jacobian.T @ iterate.residual)
         normal = (iterate.jacobian.T @ iterate.jacobian).tocsr()
