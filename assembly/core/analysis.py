@@ -48,6 +48,7 @@ from assembly.core.elimination import (
     null_vectors,
     world_depth,
 )
+from assembly.core.problem import Problem, State
 from assembly.core.redundancy import SEARCH_LIMIT, dense_redundant, redundant_instances
 from energies.rotations import POSE_SIZE
 from energies.tolerances import (
@@ -79,14 +80,16 @@ class PartFreedom:
     """Freedoms one part has left: pure translations and rotations, in world axes."""
 
     part: str
-    translations: list = field(default_factory=list)  # unit (3,) directions
-    rotations: list = field(default_factory=list)  # Rotation
+    translations: list[np.ndarray] = field(default_factory=list)  # unit (3,) directions
+    rotations: list[Rotation] = field(default_factory=list)
 
     @property
-    def count(self):
+    def count(self) -> int:
+        """Number of freedoms left."""
         return len(self.translations) + len(self.rotations)
 
-    def describe(self):
+    def describe(self) -> str:
+        """One line: the part's freedoms, axes and points in world coordinates."""
         if not self.count:
             return f"{self.part}: fixed in place"
         words = []
@@ -125,7 +128,7 @@ class Freedoms:
     ``rotation_count (F,)`` rotations.
     """
 
-    names: list
+    names: list[str]
     translations: np.ndarray
     translation_count: np.ndarray
     axes: np.ndarray
@@ -133,10 +136,12 @@ class Freedoms:
     rotation_count: np.ndarray
 
     @property
-    def counts(self):
+    def counts(self) -> np.ndarray:
+        """``(F,)`` freedoms of each free part."""
         return self.translation_count + self.rotation_count
 
-    def part(self, k):
+    def part(self, k: int) -> PartFreedom:
+        """The ``PartFreedom`` of free part ``k``."""
         return PartFreedom(
             self.names[k],
             [self.translations[k, :, j] for j in range(self.translation_count[k])],
@@ -151,18 +156,19 @@ class Freedoms:
 class Diagnosis:
     dof: int  # freedoms of all unknowns, sliding surface parameters included
     freedoms: Freedoms  # of every free part
-    redundant: list  # Finding: constraints implied by the ones before them
-    conflicting: list  # Finding: constraints the state leaves unsatisfied
+    redundant: list[Finding]  # constraints implied by the ones before them
+    conflicting: list[Finding]  # constraints the state leaves unsatisfied
     redundancy_complete: bool = True  # False: the search for redundant ones stopped early
-    parameters: list = field(default_factory=list)  # names of free parameters left free
+    parameters: list[str] = field(default_factory=list)  # free parameters left free
     parameter_dof: int = 0  # freedoms that change a part parameter
 
     @functools.cached_property
-    def parts(self):
+    def parts(self) -> list[PartFreedom]:
         """``PartFreedom`` of every free part, in part order."""
         return [self.freedoms.part(k) for k in range(len(self.freedoms.names))]
 
-    def describe(self):
+    def describe(self) -> str:
+        """The diagnosis as text, one line per finding."""
         lines = [f"{self.dof} degree{'s' * (self.dof != 1)} of freedom left"]
         if self.parameters:
             lines.append(f"  parameters: {self.parameter_dof} free ({', '.join(self.parameters)})")
@@ -218,7 +224,9 @@ def _readable(basis, rank):
     return out
 
 
-def part_freedoms(problem, state, probes, scale, spanned=False):
+def part_freedoms(
+    problem: Problem, state: State, probes: np.ndarray, scale: np.ndarray, spanned: bool = False
+) -> Freedoms:
     """``Freedoms`` of the free parts from null-space probes ``(n, k)`` in scaled unknowns.
 
     ``spanned``: the probes are orthonormal columns that span the null space (at most
@@ -257,7 +265,9 @@ def part_freedoms(problem, state, probes, scale, spanned=False):
     return Freedoms(names, directions, translation_rank, axes, points, rotation_rank)
 
 
-def parameter_freedoms(problem, probes, spanned):
+def parameter_freedoms(
+    problem: Problem, probes: np.ndarray, spanned: bool
+) -> tuple[list[str], int, np.ndarray]:
     """``(names, count, probes)``: the free parameters that null vectors ``probes (n, k)``
     change, the number of independent freedoms among those changes, and the probes with
     those freedoms taken out where they span the null space (``spanned``; orthonormal
@@ -344,7 +354,13 @@ def _sparse(problem, jacobian, owner, count, rng):
     return dof, probes, search
 
 
-def diagnose(problem, state, tolerance=DEFAULT_TOLERANCE, rng=None, dense_limit=DENSE_LIMIT):
+def diagnose(
+    problem: Problem,
+    state: State,
+    tolerance: float = DEFAULT_TOLERANCE,
+    rng: np.random.Generator | None = None,
+    dense_limit: int = DENSE_LIMIT,
+) -> Diagnosis:
     """Freedoms, redundant and conflicting constraints of a problem at a state.
 
     ``tolerance`` is the energy below which a constraint counts as satisfied. Up to

@@ -2,11 +2,14 @@
 unknowns ordered from the leaves to the world, and the factorization whose small pivots
 are the freedoms (``assembly.core.analysis`` explains the method)."""
 
+from typing import Any
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
+from assembly.core.problem import Problem
 from energies.rotations import POSE_SIZE
 from energies.tolerances import LOCAL_TOLERANCE, PIVOT_LIFT, TINY
 
@@ -15,13 +18,13 @@ class NotFactored(RuntimeError):
     """The factorization took a pivot off the diagonal, so its pivots cannot be read."""
 
 
-def instance_parts(problem):
+def instance_parts(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     """``(a, b)``, each ``(K,)``: the free-part block of each side of every instance, in
     row order; ``-1`` for the world or a fixed part, and for a missing second side."""
     free = np.full(problem.world + 1, -1, dtype=np.int64)
     free[problem.free_parts] = np.arange(len(problem.free_parts))
     free = free[problem.frame_part]  # by frame: an end frame's is its part's
-    sides = [[], []]
+    sides: list[list[np.ndarray]] = [[], []]
     for binding in problem.bindings:
         m = binding.term.count
         for k in range(2):
@@ -45,7 +48,7 @@ def _part_graph(problem, parts, count=None):
     return heads, tails
 
 
-def world_depth(problem, parts=None):
+def world_depth(problem: Problem, parts: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """``(F,)`` graph distance of each free part from the world (fixed parts and world
     targets) through the constraints; ``inf`` where no chain of constraints reaches."""
     parts = instance_parts(problem) if parts is None else parts
@@ -55,7 +58,7 @@ def world_depth(problem, parts=None):
     return csgraph.dijkstra(graph, directed=False, indices=blocks, unweighted=True)[:blocks]
 
 
-def unconnected(problem):
+def unconnected(problem: Problem) -> list[str]:
     """Names of the free parts that no chain of constraints ties to the world (a fixed
     part or a world target); where there is neither, of those no constraint names."""
     parts = instance_parts(problem)
@@ -68,7 +71,9 @@ def unconnected(problem):
     return [problem.names[problem.free_parts[k]] for k in np.flatnonzero(loose)]
 
 
-def elimination_order(problem, parts, count=None):
+def elimination_order(
+    problem: Problem, parts: tuple[np.ndarray, np.ndarray], count: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Unknowns in leaf-first order ``(n,)`` for the first ``count`` instances (all by
     default) whose free-part blocks are ``parts = instance_parts(problem)``: surface
     and part parameters, then pose blocks by falling graph distance from the world; and where
@@ -95,7 +100,9 @@ def elimination_order(problem, parts, count=None):
     return np.concatenate([np.arange(problem.pose_size, problem.size), poses]), starts
 
 
-def factor(normal, order, block_starts):
+def factor(
+    normal: sp.spmatrix, order: np.ndarray, block_starts: np.ndarray
+) -> tuple[Any, np.ndarray]:
     """``(factor, free)``: SuperLU of ``normal`` in ``order`` with diagonal pivots, and the
     unknowns (in ``order``'s positions) whose pivots are free: below ``LOCAL_TOLERANCE``
     times the largest diagonal entry of their block (a part's pose, a ``(u, v)``), which
@@ -117,14 +124,16 @@ def factor(normal, order, block_starts):
     return lu, pivots <= LOCAL_TOLERANCE * np.maximum(reference, floor)
 
 
-def nullity(normal, order, block_starts):
+def nullity(normal: sp.spmatrix, order: np.ndarray, block_starts: np.ndarray) -> int:
     """Number of free unknowns of the symmetric PSD ``normal`` eliminated in ``order``."""
     if normal.shape[0] == 0:
         return 0
     return int(np.count_nonzero(factor(normal, order, block_starts)[1]))
 
 
-def null_vectors(lu, free, order, count, rng):
+def null_vectors(
+    lu: Any, free: np.ndarray, order: np.ndarray, count: int, rng: np.random.Generator
+) -> np.ndarray:
     """``(n, count)`` random null vectors, by back substitution with the free pivots set.
 
     Solves ``U' x = b`` where ``U' = D L^T`` has the rows of free pivots replaced by

@@ -7,6 +7,7 @@ work to do and the exact answer is known.
 """
 
 import functools
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -19,17 +20,19 @@ from energies.terms import Mate
 FLIP = np.diag([1.0, -1.0, -1.0, 1.0])  # half a turn about the port's up vector
 
 
-def port_frame(port):
+def port_frame(port: Port) -> np.ndarray:
     """``part_from_port`` (4, 4): x = up, z = axis, origin at the port's origin."""
     frame = np.eye(4)
     frame[:3, 0] = port.up
-    frame[:3, 1] = np.cross(port.axis, port.up)
+    frame[:3, 1] = np.cross(port.axis, cast(np.ndarray, port.up))  # a port frame needs an up
     frame[:3, 2] = port.axis
     frame[:3, 3] = port.origin
     return frame
 
 
-def mated_pose(world_from_a, port_a, port_b, twist=0.0, gap=0.0):
+def mated_pose(
+    world_from_a: np.ndarray, port_a: Port, port_b: Port, twist: float = 0.0, gap: float = 0.0
+) -> np.ndarray:
     """``world_from_part`` of ``b`` that mates ``port_b`` to ``port_a``: ``twist`` (radians)
     and ``gap`` as the ``mate`` constraint reads them (``energies.terms.Mate``)."""
     turn = np.eye(4)
@@ -54,7 +57,7 @@ def _box(x, y, z, shift):
     return mesh
 
 
-def pipe(name, length, radius=0.1):
+def pipe(name: str, length: float, radius: float = 0.1) -> Part:
     """A straight pipe along +z from 0 to ``length``; ports ``a`` (bottom) and ``b`` (top)."""
     mesh = _cylinder(length, radius)
     ports = {
@@ -64,7 +67,7 @@ def pipe(name, length, radius=0.1):
     return Part(name, mesh, ports=ports)
 
 
-def elbow(name, bend_radius, radius=0.1):
+def elbow(name: str, bend_radius: float, radius: float = 0.1) -> Part:
     """A 90 degree elbow: in along +z at the origin, out along +x at ``(R, 0, R)``."""
     side = bend_radius + 2 * radius
     mesh = _box(side, 2 * radius, side, (bend_radius / 2, 0.0, bend_radius / 2))
@@ -75,7 +78,7 @@ def elbow(name, bend_radius, radius=0.1):
     return Part(name, mesh, ports=ports)
 
 
-def wedge(name, length, turn, radius=0.1):
+def wedge(name: str, length: float, turn: float, radius: float = 0.1) -> Part:
     """A segment whose outlet axis turns by ``turn`` radians about y: ``n`` of them close a ring."""
     mesh = _box(2 * radius, 2 * radius, length, (0.0, 0.0, length / 2))
     ports = {
@@ -129,14 +132,14 @@ def _assemble(parts, closed, perturb_deg, perturb_length, seed, twist):
 
 
 def rectangular_loop(
-    length_x=2.0,
-    length_y=1.0,
-    bend_radius=0.3,
-    perturb_deg=12.0,
-    perturb_length=0.25,
-    seed=0,
-    twist=True,
-):
+    length_x: float = 2.0,
+    length_y: float = 1.0,
+    bend_radius: float = 0.3,
+    perturb_deg: float = 12.0,
+    perturb_length: float = 0.25,
+    seed: int = 0,
+    twist: bool = True,
+) -> tuple[Problem, dict[str, np.ndarray]]:
     """Four straight pipes and four elbows closing a rectangle; returns ``(problem, solution)``.
 
     ``solution`` maps part names to their assembled ``world_from_part``. Without
@@ -150,13 +153,27 @@ def rectangular_loop(
     return _assemble(parts, True, perturb_deg, perturb_length, seed, twist)
 
 
-def chain(count, length=1.0, perturb_deg=12.0, perturb_length=0.25, seed=0, twist=False):
+def chain(
+    count: int,
+    length: float = 1.0,
+    perturb_deg: float = 12.0,
+    perturb_length: float = 0.25,
+    seed: int = 0,
+    twist: bool = False,
+) -> tuple[Problem, dict[str, np.ndarray]]:
     """``count`` straight pipes mated end to end, the first fixed."""
     parts = [pipe(f"pipe{i}", length) for i in range(count)]
     return _assemble(parts, False, perturb_deg, perturb_length, seed, twist)
 
 
-def ring(count, length=1.0, perturb_deg=12.0, perturb_length=0.25, seed=0, twist=True):
+def ring(
+    count: int,
+    length: float = 1.0,
+    perturb_deg: float = 12.0,
+    perturb_length: float = 0.25,
+    seed: int = 0,
+    twist: bool = True,
+) -> tuple[Problem, dict[str, np.ndarray]]:
     """``count`` wedges, each turning by 360/count degrees, mated into a closed ring."""
     parts = [wedge(f"wedge{i}", length, 2 * np.pi / count) for i in range(count)]
     return _assemble(parts, True, perturb_deg, perturb_length, seed, twist)

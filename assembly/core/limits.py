@@ -26,7 +26,7 @@ _OS_PROBLEMS: dict[int | None, str] = {
 }
 
 
-def file_problem(path, largest=MAX_MESH_BYTES):
+def file_problem(path: str | os.PathLike[str], largest: int = MAX_MESH_BYTES) -> str | None:
     """Why ``path`` cannot be read as an input file (a short phrase), or ``None``: a NUL
     byte, a name too long, a loop of links, a folder, a device or FIFO, or more than
     ``largest`` bytes."""

@@ -11,12 +11,18 @@ Units inside: lengths in millimetres, angles in radians; ``Parameter.unit`` name
 unit of the spec and of the reports (``"mm"`` or ``"deg"``).
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
-from typing import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from energies.tolerances import BOUND_ROUNDOFF
+
+if TYPE_CHECKING:
+    from assembly.core.part import Port
 
 
 @dataclass(frozen=True)
@@ -35,12 +41,12 @@ class Parameter:
     upper: float = np.inf
     step: float | None = None
 
-    def shown(self, value=None):
+    def shown(self, value: float | None = None) -> float:
         """A value (this one by default) in the unit of the spec."""
         value = self.value if value is None else value
         return float(np.degrees(value)) if self.unit == "deg" else float(value)
 
-    def rounded(self, value):
+    def rounded(self, value: float) -> float:
         """``value`` rounded to the nearest multiple of ``step`` within the bounds."""
         if self.step is None:
             return value
@@ -66,21 +72,23 @@ class Shape:
     there (a ``Port``). ``field_fit``: never rounded; it takes up what rounding leaves.
     """
 
-    parameters: tuple
-    placement: Callable
+    parameters: tuple[Parameter, ...]
+    placement: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
     constants: np.ndarray
-    ends: dict
+    ends: dict[str, Port]
     field_fit: bool = False
 
     @property
-    def names(self):
+    def names(self) -> tuple[str, ...]:
+        """The parameters' names, in order."""
         return tuple(p.name for p in self.parameters)
 
     @property
-    def values(self):
+    def values(self) -> np.ndarray:
+        """``(k,)`` the parameters' values, in the units inside."""
         return np.array([p.value for p in self.parameters], dtype=float)
 
-    def with_values(self, values):
+    def with_values(self, values: Iterable[float]) -> Shape:
         """The same shape at other values ``(k,)``."""
         return replace(
             self,

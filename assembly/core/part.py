@@ -57,6 +57,8 @@ class Port(NamedTuple):
     def make(
         cls, origin: npt.ArrayLike, axis: npt.ArrayLike, up: npt.ArrayLike | None = None
     ) -> Self:
+        """A port from ``origin (3,)``, ``axis (3,)`` (made unit) and ``up (3,)`` (made
+        perpendicular to the axis and unit), all in part coordinates."""
         origin = np.asarray(origin, dtype=float).reshape(3)
         axis = unit(axis, "axis")
         if up is not None:
@@ -127,6 +129,7 @@ class Part:
         return self.ports[name].origin
 
     def feature_names(self) -> list[str]:
+        """The names of the part's features, ``mesh`` among them, sorted."""
         return sorted({*self.ports, *self.points, *self.surfaces, "mesh"})
 
 

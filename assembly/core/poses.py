@@ -1,12 +1,13 @@
 """Rigid transforms ``world_from_part`` (4x4, trimesh's convention), checked in bulk."""
 
 import numpy as np
+import numpy.typing as npt
 
 from energies.rotations import orthonormalize, pose_from_matrix
 from energies.tolerances import RIGID_ORTHONORMAL, RIGID_RELATIVE, RIGID_ROW
 
 
-def poses_from_matrices(world_from_part):
+def poses_from_matrices(world_from_part: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """``(R (P, 3, 3), t (P, 3))`` of rigid transforms ``(P, 4, 4)``, all checked at once.
 
     Raises ValueError naming the first that is not rigid.
@@ -15,7 +16,7 @@ def poses_from_matrices(world_from_part):
     return orthonormalize(m[:, :3, :3]), m[:, :3, 3].copy()
 
 
-def check_rigid(world_from_part):
+def check_rigid(world_from_part: npt.ArrayLike) -> np.ndarray:
     """Transforms ``(P, 4, 4)`` as a float array, checked as ``pose_from_matrix`` checks
     one; raises its ValueError for the first that is not rigid."""
     m = np.asarray(world_from_part, dtype=float).reshape(-1, 4, 4)

@@ -163,6 +163,7 @@ class Problem:
 
     @property
     def pose_size(self) -> int:
+        """Number of pose unknowns: 6 per free part."""
         return POSE_SIZE * len(self.free_parts)
 
     @property
@@ -261,6 +262,8 @@ class Problem:
     # states
 
     def initial_state(self) -> State:
+        """The start: the parts' poses as given (the world's last), and the surface
+        parameters and part parameters at their start values."""
         rotations = np.concatenate([self._start_rotations, np.eye(3)[None]])
         translations = np.concatenate([self._start_translations, np.zeros((1, 3))])
         uv = np.array(self._uv_start, dtype=float).reshape(-1, UV_SIZE)
@@ -359,6 +362,7 @@ class Problem:
 
     @property
     def has_hard(self) -> bool:
+        """Whether any term is hard."""
         return any(b.hard for b in self.bindings)
 
     def world_from_part(self, state: State) -> np.ndarray:
@@ -528,9 +532,11 @@ class Problem:
         return residual, stacked_csr(triplets, n_rows, self.size)
 
     def soft(self) -> list[Binding]:
+        """The bindings of the soft terms, in the order they were added."""
         return [b for b in self.bindings if not b.hard]
 
     def hard(self) -> list[Binding]:
+        """The bindings of the hard terms, in the order they were added."""
         return [b for b in self.bindings if b.hard]
 
     def evaluate(self, state: State) -> tuple[np.ndarray, sp.csr_matrix]:
@@ -542,13 +548,16 @@ class Problem:
         return self._stack(self.soft(), state, clamp=True, jacobian=False)
 
     def jacobian(self, state: State) -> sp.csr_matrix:
+        """The weighted soft Jacobian ``J (N, n)`` (CSR)."""
         return self.evaluate(state)[1]
 
     def energy(self, state: State) -> float:
+        """The soft energy ``E = |r|^2`` (squared length units)."""
         r = self.residual(state)
         return float(r @ r)
 
     def gradient(self, state: State) -> np.ndarray:
+        """The gradient ``2 J^T r (n,)`` of the soft energy."""
         r, jac = self.evaluate(state)
         return 2.0 * (jac.T @ r)
 

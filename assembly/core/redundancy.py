@@ -2,9 +2,11 @@
 before them (``assembly.core.analysis`` explains the search)."""
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from assembly.core.elimination import nullity
 from energies.tolerances import DENSE_TOLERANCE, LOCAL_TOLERANCE, TOUCHED_ENTRY
@@ -40,11 +42,13 @@ def _own_ranks(jacobian, owner, count):
 class Redundancy:
     """Redundant instances (ascending) and whether the search ended within its limit."""
 
-    instances: list
+    instances: list[int]
     complete: bool = True
 
 
-def candidates(jacobian, owner, count, blocks):
+def candidates(
+    jacobian: sp.spmatrix, owner: np.ndarray, count: int, blocks: np.ndarray
+) -> np.ndarray:
     """``(K,)`` bool: instances that may lie in the span of those before them.
 
     No combination of earlier rows reaches an unknown block (a part's pose, a
@@ -65,7 +69,14 @@ def candidates(jacobian, owner, count, blocks):
     return ~fresh
 
 
-def redundant_instances(jacobian, owner, count, ordering, blocks, nullity_of_all=None):
+def redundant_instances(
+    jacobian: sp.csr_matrix,
+    owner: np.ndarray,
+    count: int,
+    ordering: Callable[[int], tuple[np.ndarray, np.ndarray]],
+    blocks: np.ndarray,
+    nullity_of_all: int | None = None,
+) -> Redundancy:
     """Instances whose rows lie in the span of the rows of the instances before them.
 
     Rows are in instance order; ``ordering(k)`` gives the leaf-first order of the first
@@ -119,7 +130,7 @@ def redundant_instances(jacobian, owner, count, ordering, blocks, nullity_of_all
     return Redundancy(found)
 
 
-def dense_redundant(jacobian, owner, count):
+def dense_redundant(jacobian: np.ndarray, owner: np.ndarray, count: int) -> Redundancy:
     """Instances whose rows lie in the span of those before them, by a dense SVD each."""
     basis = np.zeros((jacobian.shape[1], 0))
     starts = np.searchsorted(owner, np.arange(count + 1))

@@ -1,10 +1,15 @@
 """COO triplets of Jacobian blocks, stacked into one CSR matrix."""
 
+from collections.abc import Sequence
+
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 
 
-def block_triplets(rows, cols, block):
+def block_triplets(
+    rows: np.ndarray, cols: npt.ArrayLike, block: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Flattened COO entries of a ``(m, k, width)`` block at columns ``cols + 0..width-1``."""
     m, k, width = block.shape
     cols = np.broadcast_to(np.asarray(cols), (m,))
@@ -19,7 +24,10 @@ def block_triplets(rows, cols, block):
     return r.ravel(), c.ravel(), np.ascontiguousarray(block).ravel()
 
 
-def stacked_csr(triplets, n_rows, n_cols):
+def stacked_csr(
+    triplets: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]], n_rows: int, n_cols: int
+) -> sp.csr_matrix:
+    """One ``(n_rows, n_cols)`` CSR matrix of ``block_triplets`` entries, duplicates summed."""
     if triplets:
         rows, cols, data = (np.concatenate(parts) for parts in zip(*triplets, strict=True))
     else:

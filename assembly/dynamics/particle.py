@@ -30,11 +30,13 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 
 from assembly.core.problem import Constraints
 from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
 from assembly.solvers.sqp import solve_kkt, solve_qp
+from energies.implicit import MeshImplicit
 from energies.tolerances import (
     FEASIBLE_VIOLATION,
     MULTIPLIER_SIGN,
@@ -62,35 +64,41 @@ class Trajectory:
     iterations: int
     seconds: float
     setup_seconds: float
-    history: list = field(default_factory=list)  # x (n, 3) of every iterate
+    history: list[np.ndarray] = field(default_factory=list)  # x (n, 3) of every iterate
     converged: bool = True  # the SQP stopped by its step rule, not by the iteration limit
     time_limited: bool = False  # it stopped at the time limit
 
 
 @dataclass
 class Particle:
-    """The problem: mass, gravity, time span and constraints."""
+    """The problem: mass, gravity, time span and constraints.
+
+    ``positions`` and ``velocities`` hold ``(time, value (3,))`` pairs, ``planes``
+    ``(point (3,), unit normal (3,))``, ``spheres`` ``(center (3,), radius)`` and
+    ``meshes`` ``(MeshImplicit, margin)``, all in the world frame.
+    """
 
     mass: float = 1.0
-    gravity: tuple = (0.0, 0.0, -9.81)
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     start: float = 0.0
     end: float = 1.0
     samples: int = 101
-    positions: list = field(default_factory=list)  # (time, (3,))
-    velocities: list = field(default_factory=list)  # (time, (3,))
-    planes: list = field(default_factory=list)  # (point (3,), unit normal (3,))
-    spheres: list = field(default_factory=list)  # (center (3,), radius)
-    meshes: list = field(default_factory=list)  # (MeshImplicit, margin)
+    positions: list[tuple[float, npt.ArrayLike]] = field(default_factory=list)
+    velocities: list[tuple[float, npt.ArrayLike]] = field(default_factory=list)
+    planes: list[tuple[npt.ArrayLike, npt.ArrayLike]] = field(default_factory=list)
+    spheres: list[tuple[npt.ArrayLike, float]] = field(default_factory=list)
+    meshes: list[tuple[MeshImplicit, float]] = field(default_factory=list)
 
     @property
-    def step(self):
+    def step(self) -> float:
+        """The time step ``h`` between samples."""
         return (self.end - self.start) / (self.samples - 1)
 
-    def index(self, t):
+    def index(self, t: float) -> int:
         """The sample nearest to time ``t``."""
         return int(np.clip(round((t - self.start) / self.step), 0, self.samples - 1))
 
-    def weights(self, t):
+    def weights(self, t: float) -> list[tuple[int, float]]:
         """``[(sample, weight)]`` that interpolate linearly to time ``t``: one sample where
         ``t`` lies on it (within ``ON_SAMPLE`` of a step), else the two around it."""
         position = (t - self.start) / self.step
@@ -102,7 +110,7 @@ class Particle:
             return [(k + 1, 1.0)]
         return [(k, 1.0 - s), (k + 1, s)]
 
-    def on_samples(self):
+    def on_samples(self) -> bool:
         """Whether every position and velocity constraint lies on a sample."""
         times = [t for t, _ in self.positions + self.velocities]
         return all(len(self.weights(t)) == 1 for t in times)
@@ -114,26 +122,31 @@ class Layout:
     ``dim`` numbers per sample: 3 for the particle, 1 for one axis of it.
     """
 
-    def __init__(self, n, dim=DIM):
+    def __init__(self, n: int, dim: int = DIM) -> None:
         self.n, self.dim = n, dim
         interior = np.arange(1, n - 1)
         self.x_start = np.concatenate([[0], dim + 2 * dim * (np.arange(1, n) - 1)])
         self.f_start = dim + 2 * dim * (interior - 1) + dim
         self.size = dim * n + dim * (n - 2)
 
-    def x_columns(self, samples):
+    def x_columns(self, samples: npt.ArrayLike) -> np.ndarray:
+        """Columns ``(k, dim)`` of the positions of samples ``(k,)``."""
         return self.x_start[np.asarray(samples)][:, None] + np.arange(self.dim)
 
-    def f_columns(self, samples):
+    def f_columns(self, samples: npt.ArrayLike) -> np.ndarray:
+        """Columns ``(k, dim)`` of the scaled forces of interior samples ``(k,)``."""
         return self.f_start[np.asarray(samples) - 1][:, None] + np.arange(self.dim)
 
-    def split(self, vector):
+    def split(self, vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions ``x (n, dim)`` and scaled forces ``f (n, dim)`` (zero at both ends) of
+        a vector ``(size,)``."""
         x = vector[self.x_columns(np.arange(self.n))]
         f = np.zeros((self.n, self.dim))
         f[1:-1] = vector[self.f_columns(np.arange(1, self.n - 1))]
         return x, f
 
-    def join(self, x, f):
+    def join(self, x: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """The vector ``(size,)`` of positions ``x (n, dim)`` and scaled forces ``f (n, dim)``."""
         out = np.zeros(self.size)
         out[self.x_columns(np.arange(self.n))] = x
         out[self.f_columns(np.arange(1, self.n - 1))] = f[1:-1]
@@ -144,7 +157,7 @@ def _rows(count, width):
     return np.repeat(np.arange(count), width)
 
 
-def linear_constraints(problem, layout):
+def linear_constraints(problem: Particle, layout: Layout) -> tuple[sp.csr_matrix, np.ndarray]:
     """Equalities ``A S = b``: scaled dynamics, positions, velocities (all linear).
 
     With ``layout.dim`` 3 the right-hand side is ``(rows,)``; with 1 (one axis, the
@@ -204,7 +217,9 @@ def linear_constraints(problem, layout):
     return sp.vstack(blocks, format="csr"), np.concatenate(rhs)
 
 
-def inequalities(problem, layout, x):
+def inequalities(
+    problem: Particle, layout: Layout, x: np.ndarray
+) -> tuple[np.ndarray, sp.csr_matrix, tuple[np.ndarray, np.ndarray]]:
     """The inequalities ``c >= 0`` at ``x``: values ``c (q,)``, Jacobian ``(q, size)``, and
     the blocks of ``solve_qp``: each row's sample ``(q,)`` and its gradient ``(q, 3)``
     in that sample's position."""
@@ -234,7 +249,7 @@ def inequalities(problem, layout, x):
     return np.concatenate(values), jacobian, (samples, gradients)
 
 
-def straight_start(problem):
+def straight_start(problem: Particle) -> np.ndarray:
     """``x (n, 3)``: the straight line through the position constraints in time order."""
     times = np.linspace(problem.start, problem.end, problem.samples)
     if not problem.positions:
@@ -248,7 +263,7 @@ def straight_start(problem):
     return np.stack([np.interp(times, at, values[:, d]) for d in range(DIM)], axis=1)
 
 
-def detour_starts(problem):
+def detour_starts(problem: Particle) -> list[np.ndarray]:
     """Starting paths for obstacle problems: the straight line, and detours around it.
 
     The detours add ``A sin(pi s)`` (s from 0 to 1 over the time span) to the straight
@@ -280,7 +295,12 @@ COARSEST = 51  # samples of the coarsest level of an obstacle problem
 REFINE = 4  # the factor between the sample intervals of successive levels
 
 
-def solve_best(problem, max_iterations=50, max_seconds=None, deadline=None):
+def solve_best(
+    problem: Particle,
+    max_iterations: int = 50,
+    max_seconds: float | None = None,
+    deadline: float | None = None,
+) -> Trajectory:
     """The best feasible trajectory from ``detour_starts``, found coarse and refined.
 
     An obstacle problem of more than ``COARSEST`` samples is first solved with about a
@@ -402,7 +422,7 @@ class AxisSystem:
     multiplier ``z_j`` per position and velocity constraint; ``rhs (size, 3)``.
     """
 
-    def __init__(self, problem):
+    def __init__(self, problem: Particle) -> None:
         n, h = problem.samples, problem.step
         self.n = n
         g = np.asarray(problem.gravity, dtype=float)
@@ -424,14 +444,14 @@ class AxisSystem:
         if ends:
             self.rhs[2 * n - 2 :] = values
 
-    def determined(self):
+    def determined(self) -> bool:
         """Whether the matrix is nonsingular: no constraint repeats, and together they fix
         a straight path ``a + b i`` (on which the force, the only cost, vanishes)."""
         rows = np.column_stack([~self.velocity, np.where(self.velocity, 1, self.ends)])
         repeated = len(np.unique(np.column_stack([self.ends, self.velocity]), axis=0)) < len(rows)
         return not repeated and np.linalg.matrix_rank(rows.astype(float)) == 2
 
-    def order(self):
+    def order(self) -> np.ndarray:
         """Time order: each multiplier after the sample at the middle of its row."""
         n = self.n
         middle = np.concatenate(
@@ -439,7 +459,7 @@ class AxisSystem:
         )
         return np.argsort(middle, kind="stable")
 
-    def entries(self):
+    def entries(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Families ``(rows, cols, values)`` of both triangles of the matrix."""
         n = self.n
         interior = np.arange(1, n - 1)
@@ -453,7 +473,7 @@ class AxisSystem:
         upper = [(cols, rows, values) for rows, cols, values in lower]
         return [*lower, *upper, (y, y, np.full(n - 2, -0.5))]
 
-    def product(self, solution):
+    def product(self, solution: np.ndarray) -> np.ndarray:
         """The matrix times ``solution (size, 3)``."""
         n = self.n
         x, y, z = solution[:n], solution[n : 2 * n - 2], solution[2 * n - 2 :]
@@ -467,7 +487,7 @@ class AxisSystem:
         out[2 * n - 2 :] = self.constraint_rows(x)
         return out
 
-    def constraint_rows(self, x):
+    def constraint_rows(self, x: np.ndarray) -> np.ndarray:
         """``C x (constraints, 3)``: positions, and velocities times ``h``, at ``x (n, 3)``."""
         previous = np.where(self.velocity[:, None], x[np.maximum(self.ends - 1, 0)], 0.0)
         return x[self.ends] - previous
@@ -490,13 +510,13 @@ def _solve_by_axis_sparse(problem, setup):
 
 
 def solve(
-    problem,
-    start=None,
-    max_iterations=50,
-    tolerance=SPACETIME_STEP_TOLERANCE,
-    touching=False,
-    deadline=None,
-):
+    problem: Particle,
+    start: npt.ArrayLike | None = None,
+    max_iterations: int = 50,
+    tolerance: float = SPACETIME_STEP_TOLERANCE,
+    touching: bool = False,
+    deadline: float | None = None,
+) -> Trajectory:
     """Minimize the force used; returns a ``Trajectory``.
 
     ``start`` is the starting path ``x (n, 3)`` (default: the straight line through the

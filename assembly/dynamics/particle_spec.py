@@ -1,5 +1,6 @@
 """Spacetime spec files (TOML, see SPEC.md): ``[particle]``, ``[time]``, ``[[constraints]]``."""
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +29,7 @@ REQUIRED = {
 }
 
 
-def load_spacetime(path):
+def load_spacetime(path: str | os.PathLike[str]) -> Particle:
     """A checked ``Particle`` problem from a spec file; ``InputError`` on bad input."""
     path = Path(path)
     document = read_toml(path)

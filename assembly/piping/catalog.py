@@ -33,7 +33,7 @@ RADII = {"long": 1.5, "short": 1.0}  # times the nominal size
 LONG_RADIUS_HALF_INCH = 1.5  # inches: B16.9's long-radius elbow of NPS 1/2
 
 
-def section(size, schedule="40"):
+def section(size: str, schedule: str = "40") -> tuple[float, float]:
     """``(outside diameter, wall)`` in mm of pipe ``size`` (NPS as text) and ``schedule``."""
     if size not in OUTSIDE_INCHES:
         raise ValueError(f"unknown nominal size {size!r}; known: {', '.join(SIZES)}")
@@ -43,7 +43,7 @@ def section(size, schedule="40"):
     return OUTSIDE_INCHES[size] * INCH, wall * INCH
 
 
-def elbow_radius(size, radius="long"):
+def elbow_radius(size: str, radius: str | float = "long") -> float:
     """The centre-line radius (mm) of an elbow of ``size``: ``"long"``, ``"short"`` or a
     number of millimetres (at least the pipe's outside radius)."""
     outside, _ = section(size)

@@ -9,12 +9,16 @@ field-fit part (the same where the length is given as a number); an elbow has it
 
 import csv
 import io
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from assembly.core.part import Part
 
 CUTLIST_COLUMNS = ("part", "kind", "size", "schedule", "length", "cut_length", "angle", "field_fit")
 BOM_COLUMNS = ("kind", "size", "schedule", "count", "total_length")
 
 
-def cutlist(parts):
+def cutlist(parts: Iterable[Part]) -> list[dict[str, Any]]:
     """A row (dict by ``CUTLIST_COLUMNS``) per part made of a kind, in part order."""
     rows = []
     for part in parts:
@@ -42,7 +46,7 @@ def _shown(value):
     return round(float(value), 6)
 
 
-def bill_of_materials(rows):
+def bill_of_materials(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     """A row (dict by ``BOM_COLUMNS``) per kind, size and schedule of the cut list rows:
     their count and the total cut length of pipe (``None`` for elbows)."""
     groups = {}
@@ -58,7 +62,7 @@ def bill_of_materials(rows):
     ]
 
 
-def csv_text(rows, columns):
+def csv_text(rows: Iterable[dict[str, Any]], columns: Sequence[str]) -> str:
     """CSV text with a header row; ``None`` as an empty field."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")

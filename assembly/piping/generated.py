@@ -13,14 +13,16 @@ outlet's frame turned so that the outlet reads ``origin 0, axis (0, 0, 1), up (1
 turned by ``t`` about the y axis through the centre (R, 0, 0).
 """
 
+from collections.abc import Iterable
 from dataclasses import replace
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 import trimesh
 
-from assembly.core.parameters import Shape
-from assembly.core.part import Port
+from assembly.core.parameters import Parameter, Shape
+from assembly.core.part import Part, Port
 from assembly.piping.catalog import elbow_radius, section
 from energies.surfaces import Cylinder, Torus
 
@@ -32,12 +34,18 @@ class Generated(NamedTuple):
     """A made part: ``mesh``, ``ports``, ``surfaces`` and the parameters it was made of."""
 
     mesh: trimesh.Trimesh
-    ports: dict
-    surfaces: dict
-    parameters: dict
+    ports: dict[str, Port]
+    surfaces: dict[str, Cylinder | Torus]
+    parameters: dict[str, Any]
 
 
-def centre_frames(kind, length=None, radius=None, angle=None, rings=2):
+def centre_frames(
+    kind: str,
+    length: float | None = None,
+    radius: float | None = None,
+    angle: float | None = None,
+    rings: int = 2,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Centre-line points ``(k, 3)``, tangents ``(k, 3)`` and ups ``(k, 3)`` of a pipe of
     ``length`` or an elbow of ``radius`` and ``angle`` (radians), in part coordinates."""
     if kind == "pipe":
@@ -51,7 +59,14 @@ def centre_frames(kind, length=None, radius=None, angle=None, rings=2):
     return points, np.column_stack([s, zeros, c]), np.column_stack([c, zeros, -s])
 
 
-def swept_tube(points, tangents, ups, outside, inside, sections=SECTIONS):
+def swept_tube(
+    points: np.ndarray,
+    tangents: np.ndarray,
+    ups: np.ndarray,
+    outside: float,
+    inside: float,
+    sections: int = SECTIONS,
+) -> trimesh.Trimesh:
     """A closed tube mesh: circles of radii ``outside`` and ``inside`` (> 0) about each of
     ``k`` centre points, in the plane of its ``up`` and ``tangent x up``."""
     count = len(points)
@@ -86,7 +101,9 @@ def swept_tube(points, tangents, ups, outside, inside, sections=SECTIONS):
 END_PORT = Port.make([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
 
 
-def pipe_end(values, constants):
+def pipe_end(
+    values: np.ndarray, constants: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``part_from_end`` of pipes of lengths ``values (m, 1)`` and its derivative
     ``(m, 1, 6)`` (see ``Shape``); no constants."""
     m = len(values)
@@ -97,7 +114,9 @@ def pipe_end(values, constants):
     return np.broadcast_to(np.eye(3), (m, 3, 3)), translation, derivative
 
 
-def elbow_end(values, constants):
+def elbow_end(
+    values: np.ndarray, constants: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``part_from_end`` of elbows of angles ``values (m, 1)`` (radians) and radii
     ``constants (m, 1)`` (mm), and its derivative ``(m, 1, 6)`` (see ``Shape``)."""
     theta, radius = values[:, 0], constants[:, 0]
@@ -114,7 +133,7 @@ def elbow_end(values, constants):
     return rotation, translation, derivative
 
 
-def shape_of(made, parameters, field_fit=False):
+def shape_of(made: Generated, parameters: Iterable[Parameter], field_fit: bool = False) -> Shape:
     """The ``Shape`` of a made part whose ``parameters`` (``Parameter``: the pipe's length
     or the elbow's angle) are solved."""
     if made.parameters["kind"] == "pipe":
@@ -123,7 +142,14 @@ def shape_of(made, parameters, field_fit=False):
     return Shape(tuple(parameters), elbow_end, radius, {"outlet": END_PORT}, field_fit)
 
 
-def make(kind, size, schedule="40", length=None, radius="long", angle=90.0):
+def make(
+    kind: str,
+    size: str,
+    schedule: str = "40",
+    length: float | None = None,
+    radius: str | float = "long",
+    angle: float = 90.0,
+) -> Generated:
     """The ``Generated`` part of ``kind`` ``"pipe"`` (``length`` mm) or ``"elbow"``
     (``radius`` long, short or mm; ``angle`` degrees, strictly between 0 and 180)."""
     outside, wall = section(size, schedule)
@@ -155,7 +181,7 @@ def make(kind, size, schedule="40", length=None, radius="long", angle=90.0):
     return Generated(mesh, ports, surfaces, parameters)
 
 
-def solved(part, values, continuous=None):
+def solved(part: Part, values: npt.ArrayLike, continuous: npt.ArrayLike | None = None) -> Part:
     """A part with a shape made again at its solved parameter ``values (k,)`` (units
     inside): mesh, ports, surfaces and catalogue from them. The catalogue also holds
     ``solved``, the ``continuous (k,)`` values (before rounding; ``values`` by default)

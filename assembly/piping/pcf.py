@@ -9,7 +9,12 @@ end along it), and ``SKEY ELBW`` (a butt-welded elbow). Parts of a mesh file are
 out: their geometry is not the catalogue's.
 """
 
+from collections.abc import Iterable, Mapping
+
 import numpy as np
+import numpy.typing as npt
+
+from assembly.core.part import Part
 
 # nominal diameter (DN, mm) of each nominal pipe size
 DN = {"1/2": 15, "3/4": 20, "1": 25, "1-1/4": 32, "1-1/2": 40, "2": 50, "2-1/2": 65, "3": 80}
@@ -32,7 +37,7 @@ def _coordinates(point):
     return " ".join(f"{value + 0.0:.4f}" for value in np.round(point, 4))
 
 
-def pcf_text(name, parts, poses):
+def pcf_text(name: str, parts: Iterable[Part], poses: Mapping[str, npt.ArrayLike]) -> str | None:
     """The PCF of the parts of a kind among ``parts``, at ``poses`` ``{name: (4, 4)}``;
     ``None`` where there are none."""
     made = [part for part in parts if part.catalogue is not None]

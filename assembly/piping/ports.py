@@ -24,7 +24,7 @@ class FoundPort(NamedTuple):
     radius: float
 
 
-def fit_circle(points):
+def fit_circle(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
     """``(centre (3,), normal (3,), radius, rms)`` of a circle through 3D points."""
     centroid = points.mean(axis=0)
     _, _, vt = np.linalg.svd(points - centroid)
@@ -110,7 +110,7 @@ def _open_ends(mesh):
     return merged
 
 
-def find_ports(mesh):
+def find_ports(mesh: trimesh.Trimesh) -> dict[str, FoundPort]:
     """``{"end0": FoundPort, ...}`` of the pipe ends of a mesh, in a deterministic order."""
     ends = _end_faces(mesh) if mesh.is_watertight else _open_ends(mesh)
     ends = sorted(ends, key=lambda e: tuple(np.round(np.r_[e[0], e[1]], 6)))

@@ -11,11 +11,14 @@ freeing leaves the least misfit is named where that misfit is within the limit.
 
 import time
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
+from assembly.core.part import Part
+from assembly.core.problem import Problem, State
 from assembly.piping.generated import solved
-from assembly.solvers import Termination, solve, time_limit
+from assembly.solvers import SolveResult, Termination, solve, time_limit
 from assembly.solvers.base import past_time_limit
 from energies.tolerances import LEAST_SECONDS
 
@@ -33,17 +36,17 @@ class Rounding:
     where none does, or none is needed).
     """
 
-    problem: object
-    result: object
-    original: object
-    continuous: object
-    rounded: list
+    problem: Problem
+    result: SolveResult
+    original: Problem
+    continuous: SolveResult
+    rounded: list[int]
     misfit: float | None = None
     free_to_close: str | None = None
     searched: bool = False  # the misfit was above the limit and the search ran
 
     @property
-    def closes(self):
+    def closes(self) -> bool | None:
         """Whether freeing one rounded parameter closes the misfit: ``None`` where no
         misfit is above the limit."""
         if self.free_to_close is not None:
@@ -51,11 +54,12 @@ class Rounding:
         return False if self.searched else None
 
 
-def largest_residual(result):
+def largest_residual(result: SolveResult) -> float:
+    """The largest instance residual of a result (length units), 0 where there is none."""
     return max((float(r.max()) for r in result.residuals if r.size), default=0.0)
 
 
-def rounded_parameters(problem):
+def rounded_parameters(problem: Problem) -> list[int]:
     """Indices of the free parameters that are rounded: those with a step, off field-fit parts."""
     return [
         int(k)
@@ -65,7 +69,7 @@ def rounded_parameters(problem):
     ]
 
 
-def solve_rounded(problem, method, limit, **options):
+def solve_rounded(problem: Problem, method: str, limit: float, **options: Any) -> Rounding:
     """Solve continuous, round, fix and solve again (see the module); a ``Rounding``.
 
     The result's counts (iterations, evaluations, seconds) are those of all the solves
@@ -123,7 +127,7 @@ def solve_rounded(problem, method, limit, **options):
     )
 
 
-def solved_parts(problem, state, continuous):
+def solved_parts(problem: Problem, state: State, continuous: State) -> list[Part]:
     """The problem's parts, those with shapes made again at the parameters of ``state``
     (the ``continuous`` state's before rounding)."""
     out = []

@@ -50,6 +50,7 @@ def time_limit(method: str, max_seconds: float | None = None) -> float | None:
 
 
 def method_names() -> list[str]:
+    """The names of the methods that ``solve`` takes."""
     return [*SOLVERS, "nlopt:<ALGORITHM>"]
 
 

@@ -1,15 +1,16 @@
 """The solver protocol, the shared stopping test and the shared line search.
 
-A solver has ``init_state(problem, state, options) -> Iterate`` and
-``update(problem, iterate, options) -> Iterate``; ``run`` drives any of them with one
-stopping test, one history and one callback. Problems are least-squares problems with
-a retraction: ``initial_state()``, ``size``, ``evaluate(state) -> (r, J)``,
-``residual(state) -> r`` (the values alone, for trial steps),
-``retract(state, delta)``, ``variable_scale()``, ``instance_residuals(state)``, and for
-hard constraints ``has_hard`` and ``constraints(state)``. A problem with bounds on some
-unknowns also has ``project_gradient(state, g)`` (the gradient less what points out of
-them, which every stopping test reads), ``at_bounds(state, direction)`` and
-``bound_constraints(state)``.
+A solver (``protocols.Solver``) has ``init_state(problem, state, options) -> Iterate``
+and ``update(problem, iterate, options) -> Iterate``; ``run`` drives any of them with
+one stopping test, one history and one callback. Problems are least-squares problems
+with a retraction (``protocols.Problem``): ``initial_state()``, ``size``,
+``evaluate(state) -> (r, J)``, ``residual(state) -> r`` (the values alone, for trial
+steps), ``retract(state, delta)``, ``variable_scale()``, ``instance_residuals(state)``,
+and for hard constraints ``has_hard`` and ``constraints(state)``
+(``protocols.ConstrainedProblem``). A problem with bounds on some unknowns
+(``protocols.BoundedProblem``) also has ``project_gradient(state, g)`` (the gradient
+less what points out of them, which every stopping test reads), ``at_bounds(state,
+direction)`` and ``bound_constraints(state)``.
 """
 
 import time
@@ -84,14 +85,17 @@ class Counted:
         return getattr(self.problem, name)
 
     def evaluate(self, state: State) -> tuple[np.ndarray, sp.csr_matrix]:
+        """The problem's ``(r, J)``, counted."""
         self.evaluations += 1
         return self.problem.evaluate(state)
 
     def residual(self, state: State) -> np.ndarray:
+        """The problem's residual ``r (N,)``, counted."""
         self.evaluations += 1
         return self.problem.residual(state)
 
     def energy(self, state: State) -> float:
+        """``|r|^2`` at ``state``, counted."""
         residual = self.residual(state)
         return float(residual @ residual)
 
@@ -140,6 +144,7 @@ def options_with_defaults(options: Options, extra: Options) -> Options:
 
 
 def scaled_gradient_norm(problem: Problem, gradient: np.ndarray) -> float:
+    """``|scale g|``: the gradient's norm in the units of ``variable_scale``."""
     return float(np.linalg.norm(problem.variable_scale() * gradient))
 
 
@@ -262,6 +267,7 @@ def run(solver: Solver, problem: Problem, state: State = None, **options: Any) -
 
 
 def record(problem: Problem, iterate: Iterate) -> Iteration:
+    """The history's ``Iteration`` of an iterate."""
     return Iteration(
         iterate.energy,
         scaled_gradient_norm(problem, iterate.gradient),

@@ -30,6 +30,7 @@ PRECONDITIONERS = ("blocks", "incomplete", "none")
 
 
 def check_preconditioner(name: str, options: Options) -> None:
+    """Raise ValueError where the options name no known preconditioner."""
     if options["preconditioner"] not in PRECONDITIONERS:
         raise ValueError(
             f"{name}: preconditioner is one of {', '.join(PRECONDITIONERS)}, "

@@ -68,6 +68,7 @@ NEEDS_LOCAL = {
 
 
 def algorithm_names() -> list[str]:
+    """The names of nlopt's algorithms, as ``nlopt:<ALGORITHM>`` takes them."""
     return sorted(
         n
         for n in dir(nlopt)

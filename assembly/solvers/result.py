@@ -20,6 +20,7 @@ class Termination(enum.Enum):
 
     @property
     def success(self) -> bool:
+        """Whether the run converged."""
         return self is Termination.CONVERGED
 
 
@@ -60,6 +61,7 @@ class SolveResult:
 
     @property
     def success(self) -> bool:
+        """Whether the run converged."""
         return self.termination.success
 
     @property
@@ -72,6 +74,7 @@ class SolveResult:
         return "not_converged"
 
     def brief_report(self) -> str:
+        """One line: the method, how it ended, its counts and energies, and the message."""
         return (
             f"{self.method}: {self.termination.value} after {self.iterations} iterations "
             f"({self.evaluations} evaluations, {self.seconds:.3f} s); energy "

@@ -363,6 +363,7 @@ def _constraints_of(problem, iterate):
 
 
 def l1_violation(constraints: Constraints) -> float:
+    """``sum |c_eq| + sum max(0, -c_in)``: the violation in the L1 merit function."""
     return float(
         np.abs(constraints.equality).sum() + np.maximum(0.0, -constraints.inequality).sum()
     )

@@ -4,16 +4,31 @@ Meshes stay in part coordinates; each actor is posed by its ``user_matrix``. Wit
 display, rendering is off-screen (EGL or OSMesa, as the VTK build offers).
 """
 
+from __future__ import annotations
+
 import contextlib
 import os
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 import trimesh
 
 from assembly.core.interrupts import held_interrupts
 from energies.rotations import exp, log
 from energies.tolerances import DRAWN_SCALE_FLOOR
+
+if TYPE_CHECKING:
+    from assembly.core.part import Part
+    from assembly.dynamics.particle import Particle, Trajectory
+    from energies.implicit import MeshImplicit, PointsImplicit
+
+PathLike = str | os.PathLike[str]
+Poses = Mapping[str, npt.ArrayLike]  # world_from_part (4, 4) by part name
+Drawn = trimesh.Trimesh | np.ndarray  # a mesh, or the points (n, 3) of a cloud
+Progress = Callable[[int, int], object]  # called with (frames done, frames in all)
 
 PALETTE = [
     "#4c72b0",
@@ -30,7 +45,7 @@ PALETTE = [
 
 
 @contextlib.contextmanager
-def whole(path):
+def whole(path: PathLike) -> Iterator[Path]:
     """A temporary name beside ``path`` (same suffix) to write a picture to; renamed to
     ``path`` when the block succeeds, removed when it fails: no half-written picture."""
     path = Path(path)
@@ -42,7 +57,8 @@ def whole(path):
         partial.unlink(missing_ok=True)
 
 
-def has_display():
+def has_display() -> bool:
+    """Whether there is a display (X11 or Wayland) to open windows on."""
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
@@ -94,7 +110,7 @@ def _large(parts):
     return sizes >= TRANSLUCENT_SIZE * np.median(sizes) if len(parts) > 2 else sizes < 0
 
 
-def world_bounds(parts, poses):
+def world_bounds(parts: Sequence[Part], poses: Poses) -> np.ndarray:
     """``(6,)`` bounds of the parts at ``poses`` that are not large (``_large``; all where
     every part is), from their bounding boxes' corners, posed: the camera frames them,
     and a plate under them runs out of the picture."""
@@ -174,7 +190,15 @@ def _add_parts(pv, plotter, parts, poses, show_ports=True, labels=False):
     return actors
 
 
-def render(parts, poses, path, size=(1280, 960), title=None, view="iso", labels=False):
+def render(
+    parts: Sequence[Part],
+    poses: Poses,
+    path: PathLike,
+    size: tuple[int, int] = (1280, 960),
+    title: str | None = None,
+    view: str = "iso",
+    labels: bool | Mapping[str, str] = False,
+) -> None:
     """Write a PNG of the parts at ``poses`` ``{name: world_from_part}``, framed on them all."""
     pv = _pyvista()
     with held_interrupts():
@@ -188,7 +212,7 @@ def render(parts, poses, path, size=(1280, 960), title=None, view="iso", labels=
         plotter.close()
 
 
-def along_path(path_of_poses, frames):
+def along_path(path_of_poses: Sequence[Poses], frames: int) -> list[dict[str, np.ndarray]]:
     """``frames`` poses spread evenly along a path, rotations interpolated on SO(3)."""
     names = list(path_of_poses[0])
     stack = np.array([[np.asarray(step[name]) for name in names] for step in path_of_poses])
@@ -205,7 +229,12 @@ def along_path(path_of_poses, frames):
     return out
 
 
-def write_gif(images, path, frame_ms=GIF_FRAME_MS, hold_ms=GIF_HOLD_MS):
+def write_gif(
+    images: Sequence[np.ndarray],
+    path: PathLike,
+    frame_ms: int = GIF_FRAME_MS,
+    hold_ms: int = GIF_HOLD_MS,
+) -> None:
     """Write RGB frames ``[(h, w, 3) uint8]`` as a looping GIF, on the palette of the last."""
     from PIL import Image
 
@@ -233,15 +262,15 @@ def _frames(plotter, count, pose, progress):
 
 
 def animate(
-    parts,
-    path_of_poses,
-    path,
-    size=(640, 480),
-    frames=GIF_FRAMES,
-    title=None,
-    view="iso",
-    progress=None,
-):
+    parts: Sequence[Part],
+    path_of_poses: Sequence[Poses],
+    path: PathLike,
+    size: tuple[int, int] = (640, 480),
+    frames: int = GIF_FRAMES,
+    title: str | None = None,
+    view: str = "iso",
+    progress: Progress | None = None,
+) -> None:
     """Write a GIF of the parts moving along a list of ``{name: world_from_part}``,
     framed on the parts all along the path; ``progress(done, total)`` after each frame."""
     pv = _pyvista()
@@ -267,7 +296,13 @@ def _union(bounds):
     return np.column_stack([bounds[:, 0::2].min(axis=0), bounds[:, 1::2].max(axis=0)]).ravel()
 
 
-def view(parts, poses, png_path, view="iso", labels=False):
+def view(
+    parts: Sequence[Part],
+    poses: Poses,
+    png_path: PathLike,
+    view: str = "iso",
+    labels: bool | Mapping[str, str] = False,
+) -> PathLike | None:
     """An interactive window where there is a display; otherwise a PNG at ``png_path``."""
     if not has_display():
         render(parts, poses, png_path, view=view, labels=labels)
@@ -299,8 +334,16 @@ def _add_fit_target(pv, plotter, target):
 
 
 def render_fit(
-    part, target, before, after, implicit, path, size=(1600, 800), view="iso", show=False
-):
+    part: Drawn,
+    target: Drawn,
+    before: np.ndarray,
+    after: np.ndarray,
+    implicit: MeshImplicit | PointsImplicit,
+    path: PathLike,
+    size: tuple[int, int] = (1600, 800),
+    view: str = "iso",
+    show: bool = False,
+) -> None:
     """Two views, before and after a fit: the target in grey, the part (a mesh or points)
     coloured by its distance to the target, each panel framed on its own content and on
     its own colour scale (up to the 95th percentile of its distances, with a bar). ``show``: in a
@@ -353,7 +396,14 @@ def _finish(plotter, path, show):
             plotter.close()
 
 
-def view_fit(part, target, after, implicit, png_path, view="iso"):
+def view_fit(
+    part: Drawn,
+    target: Drawn,
+    after: np.ndarray,
+    implicit: MeshImplicit | PointsImplicit,
+    png_path: PathLike,
+    view: str = "iso",
+) -> PathLike | None:
     """``render_fit`` from the part's own frame to ``after``: in a window where there is
     a display, else a PNG at ``png_path`` (returned)."""
     shown = has_display()
@@ -361,7 +411,15 @@ def view_fit(part, target, after, implicit, png_path, view="iso"):
     return None if shown else png_path
 
 
-def animate_fit(part, target, path_of_poses, path, size=(640, 480), title=None, progress=None):
+def animate_fit(
+    part: Drawn,
+    target: Drawn,
+    path_of_poses: Sequence[np.ndarray],
+    path: PathLike,
+    size: tuple[int, int] = (640, 480),
+    title: str | None = None,
+    progress: Progress | None = None,
+) -> None:
     """A GIF of the part (a mesh or points) moving along ``path_of_poses [(4, 4)]`` onto
     the target."""
     pv = _pyvista()
@@ -403,14 +461,22 @@ def _obstacles(pv, plotter, problem, extent):
         )
 
 
-def render_trajectory(problem, trajectory, path, forces_path, size=(1280, 960)):
+def render_trajectory(
+    problem: Particle,
+    trajectory: Trajectory,
+    path: PathLike,
+    forces_path: PathLike,
+    size: tuple[int, int] = (1280, 960),
+) -> None:
     """The path with force arrows and obstacles (PNG), and a plot of the forces (PNG)."""
     title = f"objective {trajectory.objective:.4f}"
     _path_picture(problem, trajectory.x, trajectory.f, title, path, size, show=False)
     plot_forces(trajectory.t, trajectory.f, trajectory.objective, forces_path)
 
 
-def view_trajectory(problem, x, f, png_path):
+def view_trajectory(
+    problem: Particle, x: np.ndarray, f: np.ndarray, png_path: PathLike
+) -> PathLike | None:
     """The path of ``x (n, 3)`` with forces ``f (n, 3)``: in a window where there is a
     display, else a PNG at ``png_path`` (returned)."""
     shown = has_display()
@@ -446,7 +512,7 @@ def _path_picture(problem, x, f, title, path, size, show):
     _finish(plotter, path, show)
 
 
-def plot_forces(t, f, objective, path):
+def plot_forces(t: np.ndarray, f: np.ndarray, objective: float, path: PathLike) -> None:
     """A PNG of the force's magnitude and components over time ``t (n,)``, ``f (n, 3)``,
     at the interior samples where forces live."""
     import matplotlib
@@ -472,8 +538,13 @@ def plot_forces(t, f, objective, path):
 
 
 def animate_trajectory(
-    problem, trajectory, path, size=(640, 480), frames=GIF_FRAMES * 2, progress=None
-):
+    problem: Particle,
+    trajectory: Trajectory,
+    path: PathLike,
+    size: tuple[int, int] = (640, 480),
+    frames: int = GIF_FRAMES * 2,
+    progress: Progress | None = None,
+) -> None:
     """A GIF of the particle in flight along its path."""
     pv = _pyvista()
     x = trajectory.x

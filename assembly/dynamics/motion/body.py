@@ -26,7 +26,9 @@ class Body:
     samples: np.ndarray
 
 
-def body_of(mesh, density=DENSITY, samples=SURFACE_SAMPLES, seed=0):
+def body_of(
+    mesh: trimesh.Trimesh, density: float = DENSITY, samples: int = SURFACE_SAMPLES, seed: int = 0
+) -> Body:
     """The ``Body`` of a closed mesh (a mesh that is not closed is taken as its convex
     hull for the mass properties)."""
     solid = mesh if mesh.is_volume else mesh.convex_hull

@@ -5,9 +5,15 @@ row per moving part and sample, ``part,t,x,y,z,qx,qy,qz,qw``: the translation an
 rotation (quaternion, scalar last) of its ``world_from_part``, numbers in full.
 """
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
+from assembly.core.part import Part
+from assembly.dynamics.motion.plan import Motion
 from assembly.io.outputs import glb_bytes
 
 NEWTON = 1e-3  # kg mm / s^2 in newtons
@@ -18,7 +24,8 @@ def _times(motion, flight):
     return flight.order * motion.duration + np.linspace(0.0, motion.duration, n)
 
 
-def motion_csv(motion):
+def motion_csv(motion: Motion) -> str:
+    """The text of ``motion.csv``: a row per moving part and sample."""
     lines = ["part,t,x,y,z,qx,qy,qz,qw"]
     for flight in motion.flights:
         path = flight.solved.path
@@ -29,7 +36,7 @@ def motion_csv(motion):
     return "\n".join(lines) + "\n"
 
 
-def motion_glb(parts, poses, motion):
+def motion_glb(parts: Sequence[Part], poses: Mapping[str, npt.ArrayLike], motion: Motion) -> bytes:
     """The scene at the final poses, the moving parts animated over the whole motion:
     each holds its start until its slot, flies, and rests in place after."""
     index = {part.name: k for k, part in enumerate(parts)}
@@ -53,7 +60,7 @@ def motion_glb(parts, poses, motion):
     return glb_bytes(parts, matrices, tracks)
 
 
-def motion_report(motion, seconds):
+def motion_report(motion: Motion, seconds: float) -> dict[str, Any]:
     """``report.json`` of a motion: per part its order, direction, effort (N^2 s, with
     torques over the length scale in m), smallest clearance on the fine grid and of the
     straight interpolation (mm), seconds and status; mass properties; the stuck parts."""

@@ -11,9 +11,14 @@ along another. The reverse is the order of insertion. Parts that no way frees ar
 returned, never dropped.
 """
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
+
+from assembly.core.part import Part
+from assembly.dynamics.motion.body import Body
 
 WORLD_AXES = np.array(
     [[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]], dtype=float
@@ -31,7 +36,7 @@ class Removal:
     waypoint: np.ndarray | None = None
 
 
-def directions(part, pose, body):
+def directions(part: Part, pose: npt.ArrayLike, body: Body) -> np.ndarray:
     """Unit directions ``(D, 3)`` (world) to try for a part at ``pose``, duplicates out."""
     rotation = np.asarray(pose)[:3, :3]
     ports = [rotation @ port.axis for port in part.ports.values()]
@@ -45,7 +50,7 @@ def directions(part, pose, body):
     return np.array(kept)
 
 
-def world_boxes(parts, poses):
+def world_boxes(parts: Sequence[Part], poses: Mapping[str, npt.ArrayLike]) -> np.ndarray:
     """``(P, 2, 3)`` world bounding boxes of the parts at their poses."""
     out = np.empty((len(parts), 2, 3))
     for k, part in enumerate(parts):
@@ -56,7 +61,14 @@ def world_boxes(parts, poses):
     return out
 
 
-def blocked(points, others, parts, poses, boxes, tolerance):
+def blocked(
+    points: np.ndarray,
+    others: Iterable[int],
+    parts: Sequence[Part],
+    poses: Mapping[str, npt.ArrayLike],
+    boxes: np.ndarray,
+    tolerance: float,
+) -> bool:
     """Whether any of ``points (m, 3)`` (world) is inside one of the parts ``others``
     deeper than ``tolerance``."""
     low, high = points.min(axis=0), points.max(axis=0)
@@ -73,14 +85,21 @@ def blocked(points, others, parts, poses, boxes, tolerance):
     return False
 
 
-def sweep(points, direction, reach, step):
+def sweep(points: np.ndarray, direction: np.ndarray, reach: float, step: float) -> np.ndarray:
     """``points (K, 3)`` moved along ``direction`` by ``0, step, ..., reach``: ``(S K, 3)``."""
     count = int(np.ceil(reach / step)) + 1
     shifts = np.linspace(0.0, reach, count)
     return (points[None] + shifts[:, None, None] * direction).reshape(-1, 3)
 
 
-def disassembly(parts, poses, movable, bodies, explode, tolerance):
+def disassembly(
+    parts: Sequence[Part],
+    poses: Mapping[str, npt.ArrayLike],
+    movable: Iterable[int],
+    bodies: Mapping[int, Body],
+    explode: float,
+    tolerance: float,
+) -> tuple[list[Removal], list[int]]:
     """``(removals, stuck)``: the order in which the ``movable`` parts (indices) leave,
     as ``Removal`` records, and the indices of those that none frees.
 

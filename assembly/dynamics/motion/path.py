@@ -29,11 +29,14 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 from scipy.spatial.transform import Rotation, Slerp
 
 from assembly.core.problem import Constraints
+from assembly.dynamics.motion.body import Body
 from assembly.solvers.sqp import solve_qp
+from energies.implicit import MeshImplicit
 from energies.rotations import left_jacobian, log, point_jacobian, retract, skew
 from energies.tolerances import (
     DAMPING_FLOOR,
@@ -72,7 +75,7 @@ class Solved:
     converged: bool
 
 
-def eased(start, end, n):
+def eased(start: np.ndarray, end: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """The straight rest-to-rest path: ``(rotations (n, 3, 3), translations (n, 3))`` from
     ``start`` to ``end`` (4x4), translation along the line and rotation by slerp, with the
     smooth-step profile ``3u^2 - 2u^3``; samples 0, 1 at the start and ``n-2, n-1`` at the end."""
@@ -102,7 +105,17 @@ class PathProblem:
     (sqrt(h) f_i, sqrt(h) tau_i / L)``.
     """
 
-    def __init__(self, body, start, end, duration, samples, obstacles=None, margin=0.0, floor=None):
+    def __init__(
+        self,
+        body: Body,
+        start: npt.ArrayLike,
+        end: npt.ArrayLike,
+        duration: float,
+        samples: int,
+        obstacles: MeshImplicit | None = None,
+        margin: float = 0.0,
+        floor: float | None = None,
+    ) -> None:
         if samples < 5:
             raise ValueError("a path needs at least 5 samples")
         self.body, self.obstacles, self.margin = body, obstacles, float(margin)
@@ -124,18 +137,18 @@ class PathProblem:
 
     # paths
 
-    def path(self, rotations, translations):
+    def path(self, rotations: np.ndarray, translations: np.ndarray) -> Path:
         """A ``Path`` of poses, with the forces and torques they need."""
         path = Path(rotations, translations, None, None)
         forces, torques = self.dynamics(path)[0]
         path.forces, path.torques = forces, torques
         return path
 
-    def straight(self):
+    def straight(self) -> Path:
         """The eased straight path."""
         return self.path(*eased(self.start, self.end, self.n))
 
-    def moved(self, path, step):
+    def moved(self, path: Path, step: np.ndarray) -> Path:
         """The path moved by an increment ``(size,)``."""
         rotations, translations = path.rotations.copy(), path.translations.copy()
         rotations[self.free], translations[self.free] = retract(
@@ -143,13 +156,15 @@ class PathProblem:
         )
         return self.path(rotations, translations)
 
-    def effort(self, path):
+    def effort(self, path: Path) -> float:
         """``h sum(|f|^2 + |tau|^2 / L^2)``."""
         return float(
             self.h * (np.sum(path.forces**2) + np.sum(path.torques**2) / self.body.length**2)
         )
 
-    def residual(self, path, jacobian=False):
+    def residual(
+        self, path: Path, jacobian: bool = False
+    ) -> tuple[np.ndarray, sp.csr_matrix | None]:
         """The effort's residual ``(6 (n - 2),)`` (``|r|^2`` is the effort) and its Jacobian."""
         (forces, torques), matrix = self.dynamics(path, jacobian)
         r = self.weights * np.concatenate([forces, torques], axis=1).ravel()
@@ -167,7 +182,9 @@ class PathProblem:
         momentum = np.einsum("jab,jb->ja", inertia, phi) / self.h
         return q, phi, inertia, momentum, np.linalg.inv(left_jacobian(phi))
 
-    def dynamics(self, path, jacobian=False):
+    def dynamics(
+        self, path: Path, jacobian: bool = False
+    ) -> tuple[tuple[np.ndarray, np.ndarray], sp.csr_matrix | None]:
         """``(forces, torques)``, each ``(n - 2, 3)``, that the poses need at the interior
         samples and, with ``jacobian``, their sparse Jacobian ``(6 (n - 2), size)`` (rows
         per sample: force then torque)."""
@@ -214,7 +231,9 @@ class PathProblem:
 
     # clearance
 
-    def clearance(self, path, jacobian=False):
+    def clearance(
+        self, path: Path, jacobian: bool = False
+    ) -> tuple[np.ndarray, sp.csr_matrix | None]:
         """Clearance rows: the signed distance of each surface sample at each unknown pose
         to the parts in place, less ``margin`` (``len(free) K`` rows), then its height
         over the floor, less ``margin``, where there is one; and their Jacobian."""
@@ -267,8 +286,12 @@ class PathProblem:
 
 
 def solve_path(
-    problem, path=None, max_iterations=100, tolerance=PATH_STEP_TOLERANCE, deadline=None
-):
+    problem: PathProblem,
+    path: Path | None = None,
+    max_iterations: int = 100,
+    tolerance: float = PATH_STEP_TOLERANCE,
+    deadline: float | None = None,
+) -> Solved:
     """Minimize the effort of a part's path subject to its clearance.
 
     Each iteration solves the QP of the Gauss-Newton model of the effort, damped as

@@ -14,15 +14,18 @@ finer than the samples (poses interpolated: translation linearly, rotation on SO
 """
 
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 import trimesh
 from scipy.spatial.transform import Rotation, Slerp
 
-from assembly.dynamics.motion.body import body_of
+from assembly.core.part import Part
+from assembly.dynamics.motion.body import Body, body_of
 from assembly.dynamics.motion.order import disassembly
-from assembly.dynamics.motion.path import PathProblem, eased, solve_path
+from assembly.dynamics.motion.path import Path, PathProblem, Solved, eased, solve_path
 from energies.implicit import MeshImplicit
 from energies.tolerances import CONTACT_DEPTH
 
@@ -40,7 +43,7 @@ class Flight:
     direction: np.ndarray
     start: np.ndarray
     end: np.ndarray
-    solved: object
+    solved: Solved
     clearance: float
     straight_clearance: float
     seconds: float
@@ -52,14 +55,16 @@ class Motion:
     """The flights in insertion order, the names of the parts no way frees, the time
     slot of a flight and the bodies (mass properties) by part name."""
 
-    flights: list
-    stuck: list
+    flights: list[Flight]
+    stuck: list[str]
     duration: float
     samples: int
-    bodies: dict = field(default_factory=dict)
+    bodies: dict[str, Body] = field(default_factory=dict)
 
 
-def union_implicit(parts, poses):
+def union_implicit(
+    parts: Sequence[Part], poses: Mapping[str, npt.ArrayLike]
+) -> MeshImplicit | None:
     """The signed distance of the union of parts at their poses (world frame), or None."""
     if not parts:
         return None
@@ -71,7 +76,7 @@ def union_implicit(parts, poses):
     return MeshImplicit(trimesh.util.concatenate(meshes))
 
 
-def fine_poses(path, refinement=FINE):
+def fine_poses(path: Path, refinement: int = FINE) -> tuple[np.ndarray, np.ndarray]:
     """Poses ``(R (m, 3, 3), t (m, 3))`` at ``refinement`` times the samples of a path."""
     n = len(path.translations)
     times = np.linspace(0.0, n - 1.0, refinement * (n - 1) + 1)
@@ -82,7 +87,13 @@ def fine_poses(path, refinement=FINE):
     return turn(times).as_matrix(), translations
 
 
-def smallest_clearance(body, obstacles, rotations, translations, floor=None):
+def smallest_clearance(
+    body: Body,
+    obstacles: MeshImplicit | None,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    floor: float | None = None,
+) -> float:
     """The least signed distance of a body's surface samples at poses to the obstacles,
     and their least height over the floor where there is one."""
     points = np.einsum("mab,kb->mka", rotations, body.samples) + translations[:, None, :]
@@ -125,17 +136,17 @@ def _through(problem, corners):
 
 
 def plan(
-    parts,
-    poses,
-    fixed,
-    explode=2.0,
-    layout=None,
-    duration=2.0,
-    samples=31,
-    margin=0.0,
-    floor=None,
-    deadline=None,
-):
+    parts: Sequence[Part],
+    poses: Mapping[str, npt.ArrayLike],
+    fixed: Sequence[bool] | np.ndarray,
+    explode: float = 2.0,
+    layout: Mapping[str, npt.ArrayLike] | None = None,
+    duration: float = 2.0,
+    samples: int = 31,
+    margin: float = 0.0,
+    floor: float | None = None,
+    deadline: float | None = None,
+) -> Motion:
     """The ``Motion`` of the free parts of an assembly into ``poses`` ``{name: (4, 4)}``.
 
     ``fixed (P,)`` bool marks the parts in place from the start; ``layout`` (``{name:
