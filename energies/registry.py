@@ -27,8 +27,9 @@ not become separate terms too.
 """
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -46,7 +47,9 @@ from energies.terms import (
     PointToPoint,
     Slope,
     SurfaceContact,
+    Term,
 )
+from energies.tolerances import MIN_DIRECTION_LENGTH
 
 REQUIRED = object()
 FEATURE_KINDS = ("point", "port", "surface", "direction", "samples", "solid")
@@ -56,7 +59,7 @@ VALUE_KINDS = ("number", "angle", "vector", "count")
 class Invalid(ValueError):
     """Values of one constraint that do not go together; ``key`` is the key to blame."""
 
-    def __init__(self, key, message):
+    def __init__(self, key: str | None, message: str) -> None:
         super().__init__(message)
         self.key = key
 
@@ -72,7 +75,7 @@ class Key:
     option: bool = False  # one value per term
 
     @property
-    def required(self):
+    def required(self) -> bool:
         return self.default is REQUIRED
 
 
@@ -100,14 +103,14 @@ class EnergyType:
     """
 
     name: str
-    term: type | tuple
-    keys: tuple
-    build: Callable
-    check: Callable | None = None
-    start: Callable | None = None
+    term: type | tuple[type, ...]
+    keys: tuple[Key, ...]
+    build: Callable[[dict[str, Any], dict[str, Any], int], Term]
+    check: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+    start: Callable[..., dict[str, Any]] | None = None
 
     @property
-    def count_key(self):
+    def count_key(self) -> Key | None:
         """The ``count`` key that sizes a ``samples`` key, or None."""
         return next((k for k in self.keys if k.kind == "count"), None)
 
@@ -138,7 +141,7 @@ def _check_mate(values):
 
 
 def _check_slope(values):
-    if not np.linalg.norm(values["normal"]) > 1e-12:
+    if not np.linalg.norm(values["normal"]) > MIN_DIRECTION_LENGTH:
         raise Invalid("normal", "a plane's normal must not have zero length")
     return values
 
@@ -202,7 +205,9 @@ def _flat_faces(implicit):
     return label, implicit.face_normals[first]
 
 
-def seat_face(implicit, point, facing, samples=SEAT_SAMPLES):
+def seat_face(
+    implicit: MeshImplicit, point: np.ndarray, facing: np.ndarray, samples: int = SEAT_SAMPLES
+) -> tuple[np.ndarray, np.ndarray]:
     """``SEAT_SAMPLES`` area-weighted samples ``(K, 3)`` of a mesh's flat face and its normal.
 
     The face is, among those whose normal is within 60 degrees of ``facing (3,)`` (mesh
@@ -238,7 +243,7 @@ def _build_contact(columns, options, count):
     return SurfaceContact(options["a"], options["b"], options["normal_weight"], count=count)
 
 
-ENERGIES = {
+ENERGIES: dict[str, EnergyType] = {
     entry.name: entry
     for entry in (
         EnergyType(

@@ -1,7 +1,8 @@
 """The import graph holds to the layers of DESIGN.md, and every module stays small.
 
 An import counts wherever it is written, inside a function too, and so does a module
-named in a string (imported by ``importlib``). Layers, lowest first:
+named in a string (imported by ``importlib``); an import for the type checker alone
+(under ``if TYPE_CHECKING:``) does not run, and does not count. Layers, lowest first:
 ``energies``; ``assembly.core`` and ``assembly.solvers``; the domains (``spec``,
 ``piping``, ``fitting``, ``dynamics``, ``io``, ``viz``); ``assembly.pipeline``;
 ``assembly.cli``. A module imports only modules of its own layer or below, and no
@@ -46,7 +47,16 @@ def imported(path, name, known):
     """The project modules that the module ``name`` at ``path`` imports, anywhere in it."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    tree = ast.parse(path.read_text(), str(path))
+    typing_only = {
+        id(inner)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and ast.unparse(node.test).endswith("TYPE_CHECKING")
+        for inner in ast.walk(node)
+    }
+    for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.Import):
             found.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -152,3 +162,13 @@ def test_the_cycle_finder_finds_a_cycle():
 def test_layers_of_nested_names():
     assert layer("assembly.dynamics.motion.plan") == 2
     assert layer("assembly.cli") == 4 and layer("energies.terms") == 0
+
+
+def test_an_import_for_the_type_checker_alone_does_not_count(tmp_path):
+    module = tmp_path / "typed.py"
+    module.write_text(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from assembly.core import part\n"
+        "from assembly.core import limits\n"
+    )
+    known = {"assembly.core.part", "assembly.core.limits", "typed"}
+    assert imported(module, "typed", known) == {"assembly.core.limits"}

@@ -48,17 +48,21 @@ from assembly.core.elimination import (
     null_vectors,
     world_depth,
 )
-from assembly.core.redundancy import (
-    DENSE_TOLERANCE,
-    SEARCH_LIMIT,
-    dense_redundant,
-    redundant_instances,
-)
+from assembly.core.problem import Problem
+from assembly.core.redundancy import SEARCH_LIMIT, dense_redundant, redundant_instances
+from assembly.core.state import State
 from energies.rotations import POSE_SIZE
+from energies.tolerances import (
+    DEFAULT_TOLERANCE,
+    DENSE_TOLERANCE,
+    PART_RANK_TOLERANCE,
+    READABLE_AXIS,
+    ROTATION_TOLERANCE,
+    SHOWN_ZERO,
+    TINY,
+    residual_limit,
+)
 
-PART_RANK_TOLERANCE = 1e-6  # singular values of a part's block of the null vectors
-ROTATION_TOLERANCE = 1e-4  # of a freedom's rotation part: a turn about an axis farther
-# than 10,000 part sizes away is a translation
 PROBES = 10  # random null vectors at least; more than the 6 unknowns of a pose
 MAX_PROBES = 128  # null vectors at most: beyond these freedoms, parts' counts may not add up
 DENSE_LIMIT = 2000  # unknowns: up to here a dense SVD of J decides
@@ -77,14 +81,16 @@ class PartFreedom:
     """Freedoms one part has left: pure translations and rotations, in world axes."""
 
     part: str
-    translations: list = field(default_factory=list)  # unit (3,) directions
-    rotations: list = field(default_factory=list)  # Rotation
+    translations: list[np.ndarray] = field(default_factory=list)  # unit (3,) directions
+    rotations: list[Rotation] = field(default_factory=list)
 
     @property
-    def count(self):
+    def count(self) -> int:
+        """Number of freedoms left."""
         return len(self.translations) + len(self.rotations)
 
-    def describe(self):
+    def describe(self) -> str:
+        """One line: the part's freedoms, axes and points in world coordinates."""
         if not self.count:
             return f"{self.part}: fixed in place"
         words = []
@@ -123,7 +129,7 @@ class Freedoms:
     ``rotation_count (F,)`` rotations.
     """
 
-    names: list
+    names: list[str]
     translations: np.ndarray
     translation_count: np.ndarray
     axes: np.ndarray
@@ -131,10 +137,12 @@ class Freedoms:
     rotation_count: np.ndarray
 
     @property
-    def counts(self):
+    def counts(self) -> np.ndarray:
+        """``(F,)`` freedoms of each free part."""
         return self.translation_count + self.rotation_count
 
-    def part(self, k):
+    def part(self, k: int) -> PartFreedom:
+        """The ``PartFreedom`` of free part ``k``."""
         return PartFreedom(
             self.names[k],
             [self.translations[k, :, j] for j in range(self.translation_count[k])],
@@ -149,18 +157,19 @@ class Freedoms:
 class Diagnosis:
     dof: int  # freedoms of all unknowns, sliding surface parameters included
     freedoms: Freedoms  # of every free part
-    redundant: list  # Finding: constraints implied by the ones before them
-    conflicting: list  # Finding: constraints the state leaves unsatisfied
+    redundant: list[Finding]  # constraints implied by the ones before them
+    conflicting: list[Finding]  # constraints the state leaves unsatisfied
     redundancy_complete: bool = True  # False: the search for redundant ones stopped early
-    parameters: list = field(default_factory=list)  # names of free parameters left free
+    parameters: list[str] = field(default_factory=list)  # free parameters left free
     parameter_dof: int = 0  # freedoms that change a part parameter
 
     @functools.cached_property
-    def parts(self):
+    def parts(self) -> list[PartFreedom]:
         """``PartFreedom`` of every free part, in part order."""
         return [self.freedoms.part(k) for k in range(len(self.freedoms.names))]
 
-    def describe(self):
+    def describe(self) -> str:
+        """The diagnosis as text, one line per finding."""
         lines = [f"{self.dof} degree{'s' * (self.dof != 1)} of freedom left"]
         if self.parameters:
             lines.append(f"  parameters: {self.parameter_dof} free ({', '.join(self.parameters)})")
@@ -176,7 +185,7 @@ class Diagnosis:
 
 
 def _vector(v):
-    x, y, z = (0.0 if abs(c) < 5e-13 else c for c in v.tolist())
+    x, y, z = (0.0 if abs(c) < SHOWN_ZERO else c for c in v.tolist())
     return f"({x:.3g}, {y:.3g}, {z:.3g})"
 
 
@@ -210,13 +219,15 @@ def _readable(basis, rank):
         v = projector[:, :, axis]
         v = v - np.einsum("fij,fj->fi", out, np.einsum("fji,fj->fi", out, v))
         length = np.linalg.norm(v, axis=1)
-        keep = (length > 1e-6) & (count < rank)
+        keep = (length > READABLE_AXIS) & (count < rank)
         out[rows[keep], :, count[keep]] = v[keep] / length[keep, None]
         count += keep
     return out
 
 
-def part_freedoms(problem, state, probes, scale, spanned=False):
+def part_freedoms(
+    problem: Problem, state: State, probes: np.ndarray, scale: np.ndarray, spanned: bool = False
+) -> Freedoms:
     """``Freedoms`` of the free parts from null-space probes ``(n, k)`` in scaled unknowns.
 
     ``spanned``: the probes are orthonormal columns that span the null space (at most
@@ -255,7 +266,9 @@ def part_freedoms(problem, state, probes, scale, spanned=False):
     return Freedoms(names, directions, translation_rank, axes, points, rotation_rank)
 
 
-def parameter_freedoms(problem, probes, spanned):
+def parameter_freedoms(
+    problem: Problem, probes: np.ndarray, spanned: bool
+) -> tuple[list[str], int, np.ndarray]:
     """``(names, count, probes)``: the free parameters that null vectors ``probes (n, k)``
     change, the number of independent freedoms among those changes, and the probes with
     those freedoms taken out where they span the null space (``spanned``; orthonormal
@@ -265,7 +278,7 @@ def parameter_freedoms(problem, probes, spanned):
     if rows.size == 0:
         return [], 0, probes
     norms = np.linalg.norm(rows, axis=1)
-    largest = max(float(np.abs(probes).max(initial=0.0)), 1e-300)
+    largest = max(float(np.abs(probes).max(initial=0.0)), TINY)
     moved = np.flatnonzero(norms > PART_RANK_TOLERANCE * largest)
     free = np.flatnonzero(problem.parameter_free)
     names = [problem.parameter_name(free[k]) for k in moved]
@@ -280,7 +293,7 @@ def parameter_freedoms(problem, probes, spanned):
 def _orthonormal(vectors):
     """An orthonormal basis ``(n, r)`` of the span of ``vectors (n, k)``."""
     u, singular, _ = np.linalg.svd(vectors, full_matrices=False)
-    return u[:, singular > DENSE_TOLERANCE * max(singular.max(initial=0.0), 1e-300)]
+    return u[:, singular > DENSE_TOLERANCE * max(singular.max(initial=0.0), TINY)]
 
 
 def _first_moved(blocks, order):
@@ -342,7 +355,13 @@ def _sparse(problem, jacobian, owner, count, rng):
     return dof, probes, search
 
 
-def diagnose(problem, state, tolerance=1e-10, rng=None, dense_limit=DENSE_LIMIT):
+def diagnose(
+    problem: Problem,
+    state: State,
+    tolerance: float = DEFAULT_TOLERANCE,
+    rng: np.random.Generator | None = None,
+    dense_limit: int = DENSE_LIMIT,
+) -> Diagnosis:
     """Freedoms, redundant and conflicting constraints of a problem at a state.
 
     ``tolerance`` is the energy below which a constraint counts as satisfied. Up to
@@ -365,7 +384,7 @@ def diagnose(problem, state, tolerance=1e-10, rng=None, dense_limit=DENSE_LIMIT)
     offsets = np.cumsum([0] + [r.size for r in per_binding])[:-1]
     flat = np.concatenate(per_binding or [np.zeros(0)])
     residuals = flat[offsets[which] + instance] if which.size else flat
-    limit = max(np.sqrt(tolerance), 1e-9)
+    limit = residual_limit(tolerance)
     worst = np.flatnonzero(residuals > limit)
     worst = worst[np.argsort(-residuals[worst], kind="stable")]
     conflicting = [

@@ -17,7 +17,7 @@ MAX_ITERATIONS = 1_000_000  # of any minimizer
 MAX_TIME_SAMPLES = 10_000  # of a spacetime trajectory
 GLOBAL_SECONDS = 20.0  # the time limit of nlopt's global algorithms where none is given
 
-_OS_PROBLEMS = {
+_OS_PROBLEMS: dict[int | None, str] = {
     errno.ENOENT: "file not found",
     errno.ENOTDIR: "file not found",
     errno.ENAMETOOLONG: "the file name is too long",
@@ -26,7 +26,7 @@ _OS_PROBLEMS = {
 }
 
 
-def file_problem(path, largest=MAX_MESH_BYTES):
+def file_problem(path: str | os.PathLike[str], largest: int = MAX_MESH_BYTES) -> str | None:
     """Why ``path`` cannot be read as an input file (a short phrase), or ``None``: a NUL
     byte, a name too long, a loop of links, a folder, a device or FIFO, or more than
     ``largest`` bytes."""

@@ -30,14 +30,22 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 
-from assembly.core.problem import Constraints
+from assembly.core.state import Constraints
+from assembly.dynamics.axis_system import DIM, AxisSystem
 from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
 from assembly.solvers.sqp import solve_kkt, solve_qp
-
-DIM = 3
-ON_SAMPLE = 1e-9  # of a step: a constraint's time this near a sample is on it
+from energies.implicit import MeshImplicit
+from energies.tolerances import (
+    FEASIBLE_VIOLATION,
+    MULTIPLIER_SIGN,
+    ON_SAMPLE,
+    PARALLEL_SINE,
+    SPACETIME_STEP_TOLERANCE,
+    TOUCHING,
+)
 
 
 @dataclass
@@ -55,35 +63,41 @@ class Trajectory:
     iterations: int
     seconds: float
     setup_seconds: float
-    history: list = field(default_factory=list)  # x (n, 3) of every iterate
+    history: list[np.ndarray] = field(default_factory=list)  # x (n, 3) of every iterate
     converged: bool = True  # the SQP stopped by its step rule, not by the iteration limit
     time_limited: bool = False  # it stopped at the time limit
 
 
 @dataclass
 class Particle:
-    """The problem: mass, gravity, time span and constraints."""
+    """The problem: mass, gravity, time span and constraints.
+
+    ``positions`` and ``velocities`` hold ``(time, value (3,))`` pairs, ``planes``
+    ``(point (3,), unit normal (3,))``, ``spheres`` ``(center (3,), radius)`` and
+    ``meshes`` ``(MeshImplicit, margin)``, all in the world frame.
+    """
 
     mass: float = 1.0
-    gravity: tuple = (0.0, 0.0, -9.81)
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     start: float = 0.0
     end: float = 1.0
     samples: int = 101
-    positions: list = field(default_factory=list)  # (time, (3,))
-    velocities: list = field(default_factory=list)  # (time, (3,))
-    planes: list = field(default_factory=list)  # (point (3,), unit normal (3,))
-    spheres: list = field(default_factory=list)  # (center (3,), radius)
-    meshes: list = field(default_factory=list)  # (MeshImplicit, margin)
+    positions: list[tuple[float, npt.ArrayLike]] = field(default_factory=list)
+    velocities: list[tuple[float, npt.ArrayLike]] = field(default_factory=list)
+    planes: list[tuple[npt.ArrayLike, npt.ArrayLike]] = field(default_factory=list)
+    spheres: list[tuple[npt.ArrayLike, float]] = field(default_factory=list)
+    meshes: list[tuple[MeshImplicit, float]] = field(default_factory=list)
 
     @property
-    def step(self):
+    def step(self) -> float:
+        """The time step ``h`` between samples."""
         return (self.end - self.start) / (self.samples - 1)
 
-    def index(self, t):
+    def index(self, t: float) -> int:
         """The sample nearest to time ``t``."""
         return int(np.clip(round((t - self.start) / self.step), 0, self.samples - 1))
 
-    def weights(self, t):
+    def weights(self, t: float) -> list[tuple[int, float]]:
         """``[(sample, weight)]`` that interpolate linearly to time ``t``: one sample where
         ``t`` lies on it (within ``ON_SAMPLE`` of a step), else the two around it."""
         position = (t - self.start) / self.step
@@ -95,7 +109,7 @@ class Particle:
             return [(k + 1, 1.0)]
         return [(k, 1.0 - s), (k + 1, s)]
 
-    def on_samples(self):
+    def on_samples(self) -> bool:
         """Whether every position and velocity constraint lies on a sample."""
         times = [t for t, _ in self.positions + self.velocities]
         return all(len(self.weights(t)) == 1 for t in times)
@@ -107,26 +121,31 @@ class Layout:
     ``dim`` numbers per sample: 3 for the particle, 1 for one axis of it.
     """
 
-    def __init__(self, n, dim=DIM):
+    def __init__(self, n: int, dim: int = DIM) -> None:
         self.n, self.dim = n, dim
         interior = np.arange(1, n - 1)
         self.x_start = np.concatenate([[0], dim + 2 * dim * (np.arange(1, n) - 1)])
         self.f_start = dim + 2 * dim * (interior - 1) + dim
         self.size = dim * n + dim * (n - 2)
 
-    def x_columns(self, samples):
+    def x_columns(self, samples: npt.ArrayLike) -> np.ndarray:
+        """Columns ``(k, dim)`` of the positions of samples ``(k,)``."""
         return self.x_start[np.asarray(samples)][:, None] + np.arange(self.dim)
 
-    def f_columns(self, samples):
+    def f_columns(self, samples: npt.ArrayLike) -> np.ndarray:
+        """Columns ``(k, dim)`` of the scaled forces of interior samples ``(k,)``."""
         return self.f_start[np.asarray(samples) - 1][:, None] + np.arange(self.dim)
 
-    def split(self, vector):
+    def split(self, vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions ``x (n, dim)`` and scaled forces ``f (n, dim)`` (zero at both ends) of
+        a vector ``(size,)``."""
         x = vector[self.x_columns(np.arange(self.n))]
         f = np.zeros((self.n, self.dim))
         f[1:-1] = vector[self.f_columns(np.arange(1, self.n - 1))]
         return x, f
 
-    def join(self, x, f):
+    def join(self, x: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """The vector ``(size,)`` of positions ``x (n, dim)`` and scaled forces ``f (n, dim)``."""
         out = np.zeros(self.size)
         out[self.x_columns(np.arange(self.n))] = x
         out[self.f_columns(np.arange(1, self.n - 1))] = f[1:-1]
@@ -137,7 +156,7 @@ def _rows(count, width):
     return np.repeat(np.arange(count), width)
 
 
-def linear_constraints(problem, layout):
+def linear_constraints(problem: Particle, layout: Layout) -> tuple[sp.csr_matrix, np.ndarray]:
     """Equalities ``A S = b``: scaled dynamics, positions, velocities (all linear).
 
     With ``layout.dim`` 3 the right-hand side is ``(rows,)``; with 1 (one axis, the
@@ -197,7 +216,9 @@ def linear_constraints(problem, layout):
     return sp.vstack(blocks, format="csr"), np.concatenate(rhs)
 
 
-def inequalities(problem, layout, x):
+def inequalities(
+    problem: Particle, layout: Layout, x: np.ndarray
+) -> tuple[np.ndarray, sp.csr_matrix, tuple[np.ndarray, np.ndarray]]:
     """The inequalities ``c >= 0`` at ``x``: values ``c (q,)``, Jacobian ``(q, size)``, and
     the blocks of ``solve_qp``: each row's sample ``(q,)`` and its gradient ``(q, 3)``
     in that sample's position."""
@@ -227,7 +248,7 @@ def inequalities(problem, layout, x):
     return np.concatenate(values), jacobian, (samples, gradients)
 
 
-def straight_start(problem):
+def straight_start(problem: Particle) -> np.ndarray:
     """``x (n, 3)``: the straight line through the position constraints in time order."""
     times = np.linspace(problem.start, problem.end, problem.samples)
     if not problem.positions:
@@ -241,7 +262,7 @@ def straight_start(problem):
     return np.stack([np.interp(times, at, values[:, d]) for d in range(DIM)], axis=1)
 
 
-def detour_starts(problem):
+def detour_starts(problem: Particle) -> list[np.ndarray]:
     """Starting paths for obstacle problems: the straight line, and detours around it.
 
     The detours add ``A sin(pi s)`` (s from 0 to 1 over the time span) to the straight
@@ -256,7 +277,7 @@ def detour_starts(problem):
     up = up / np.linalg.norm(up) if np.linalg.norm(up) > 0 else np.array([0.0, 0.0, 1.0])
     along = chord / np.linalg.norm(chord) if np.linalg.norm(chord) > 0 else np.cross(up, [1, 0, 0])
     side = np.cross(up, along)
-    if np.linalg.norm(side) < 1e-9:
+    if np.linalg.norm(side) < PARALLEL_SINE:
         side = np.cross(along, [1.0, 0.0, 0.0] if abs(along[0]) < 0.9 else [0.0, 1.0, 0.0])
     side /= np.linalg.norm(side)
     over = np.cross(along, side)
@@ -273,7 +294,12 @@ COARSEST = 51  # samples of the coarsest level of an obstacle problem
 REFINE = 4  # the factor between the sample intervals of successive levels
 
 
-def solve_best(problem, max_iterations=50, max_seconds=None, deadline=None):
+def solve_best(
+    problem: Particle,
+    max_iterations: int = 50,
+    max_seconds: float | None = None,
+    deadline: float | None = None,
+) -> Trajectory:
     """The best feasible trajectory from ``detour_starts``, found coarse and refined.
 
     An obstacle problem of more than ``COARSEST`` samples is first solved with about a
@@ -302,7 +328,7 @@ def solve_best(problem, max_iterations=50, max_seconds=None, deadline=None):
             )
             iterations += trajectory.iterations
             limited = limited or trajectory.time_limited
-            feasible = trajectory.constraint_violation <= 1e-8
+            feasible = trajectory.constraint_violation <= FEASIBLE_VIOLATION
             if feasible and (best is None or trajectory.objective < best.objective):
                 best = trajectory
             if k + 1 < len(starts) and _past(deadline):  # starts left that are not tried
@@ -388,84 +414,6 @@ def _solve_by_axis(problem):
     return x, phi, float(violation.max(initial=0.0)), setup
 
 
-class AxisSystem:
-    """The condensed one-axis KKT system of an equality-only problem, by its structure.
-
-    Unknowns: ``x_0..x_{n-1}``, then the dynamics multipliers ``y_1..y_{n-2}``, then a
-    multiplier ``z_j`` per position and velocity constraint; ``rhs (size, 3)``.
-    """
-
-    def __init__(self, problem):
-        n, h = problem.samples, problem.step
-        self.n = n
-        g = np.asarray(problem.gravity, dtype=float)
-        # each constraint: the sample it ends at, whether it is a velocity, its value
-        ends, velocity, values = [], [], []
-        for t, value in problem.positions:
-            ends.append(problem.index(t))
-            velocity.append(False)
-            values.append(np.asarray(value, dtype=float))
-        for t, value in problem.velocities:
-            ends.append(max(problem.index(t), 1))
-            velocity.append(True)
-            values.append(h * np.asarray(value, dtype=float))
-        self.ends = np.array(ends, dtype=np.int64)
-        self.velocity = np.array(velocity, dtype=bool)
-        self.size = 2 * n - 2 + len(ends)
-        self.rhs = np.zeros((self.size, DIM))
-        self.rhs[n : 2 * n - 2] = h * h * g
-        if ends:
-            self.rhs[2 * n - 2 :] = values
-
-    def determined(self):
-        """Whether the matrix is nonsingular: no constraint repeats, and together they fix
-        a straight path ``a + b i`` (on which the force, the only cost, vanishes)."""
-        rows = np.column_stack([~self.velocity, np.where(self.velocity, 1, self.ends)])
-        repeated = len(np.unique(np.column_stack([self.ends, self.velocity]), axis=0)) < len(rows)
-        return not repeated and np.linalg.matrix_rank(rows.astype(float)) == 2
-
-    def order(self):
-        """Time order: each multiplier after the sample at the middle of its row."""
-        n = self.n
-        middle = np.concatenate(
-            [np.arange(n), np.arange(1, n - 1), self.ends - 0.5 * self.velocity]
-        )
-        return np.argsort(middle, kind="stable")
-
-    def entries(self):
-        """Families ``(rows, cols, values)`` of both triangles of the matrix."""
-        n = self.n
-        interior = np.arange(1, n - 1)
-        y = n + interior - 1
-        z = 2 * n - 2 + np.arange(len(self.ends))
-        lower = [(y, interior + o, np.full(n - 2, c)) for o, c in ((-1, 1.0), (0, -2.0), (1, 1.0))]
-        lower.append((z, self.ends, np.ones(len(z))))
-        lower.append(
-            (z[self.velocity], self.ends[self.velocity] - 1, -np.ones(self.velocity.sum()))
-        )
-        upper = [(cols, rows, values) for rows, cols, values in lower]
-        return [*lower, *upper, (y, y, np.full(n - 2, -0.5))]
-
-    def product(self, solution):
-        """The matrix times ``solution (size, 3)``."""
-        n = self.n
-        x, y, z = solution[:n], solution[n : 2 * n - 2], solution[2 * n - 2 :]
-        out = np.empty_like(solution)
-        padded = np.zeros((n + 2, DIM))
-        padded[2:n] = y  # y_i sits at padded[i + 1]
-        out[:n] = padded[2:] - 2 * padded[1:-1] + padded[:-2]  # D^T y
-        np.add.at(out, self.ends, z)
-        np.add.at(out, self.ends[self.velocity] - 1, -z[self.velocity])
-        out[n : 2 * n - 2] = x[2:] - 2 * x[1:-1] + x[:-2] - y / 2.0
-        out[2 * n - 2 :] = self.constraint_rows(x)
-        return out
-
-    def constraint_rows(self, x):
-        """``C x (constraints, 3)``: positions, and velocities times ``h``, at ``x (n, 3)``."""
-        previous = np.where(self.velocity[:, None], x[np.maximum(self.ends - 1, 0)], 0.0)
-        return x[self.ends] - previous
-
-
 def _solve_by_axis_sparse(problem, setup):
     """``_solve_by_axis`` by the general KKT solve, which regularizes where singular."""
     layout = Layout(problem.samples, dim=1)
@@ -482,7 +430,14 @@ def _solve_by_axis_sparse(problem, setup):
     return x, phi, float(violation), setup
 
 
-def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=False, deadline=None):
+def solve(
+    problem: Particle,
+    start: npt.ArrayLike | None = None,
+    max_iterations: int = 50,
+    tolerance: float = SPACETIME_STEP_TOLERANCE,
+    touching: bool = False,
+    deadline: float | None = None,
+) -> Trajectory:
     """Minimize the force used; returns a ``Trajectory``.
 
     ``start`` is the starting path ``x (n, 3)`` (default: the straight line through the
@@ -511,7 +466,7 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=Fals
     active = np.zeros(0, dtype=np.int64)
     if touching:
         c_in = inequalities(problem, layout, x)[0]
-        active = np.flatnonzero(c_in <= 1e-6 * _size(problem))
+        active = np.flatnonzero(c_in <= TOUCHING * _size(problem))
     while iterations < max_iterations:
         iterations += 1
         c_in, a_in, blocks = inequalities(problem, layout, x)
@@ -531,7 +486,9 @@ def solve(problem, start=None, max_iterations=50, tolerance=1e-10, touching=Fals
         x = layout.split(vector)[0]
         history.append(x.copy())
         # stationary where the step is nil and no active inequality pulls the wrong way
-        settled = mu_in.min(initial=0.0) >= -1e-8 * max(1.0, np.abs(mu_in).max(initial=0.0))
+        settled = mu_in.min(initial=0.0) >= -MULTIPLIER_SIGN * max(
+            1.0, np.abs(mu_in).max(initial=0.0)
+        )
         if np.abs(step).max(initial=0.0) <= tolerance * max(1.0, np.abs(vector).max()):
             converged = settled
             break

@@ -142,7 +142,13 @@ class Version(argparse.Action):
     """``--version``: the version is looked up only when it is asked for, since reading
     the package's metadata costs more than the rest of ``--help``."""
 
-    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: object,
+        option_string: str | None = None,
+    ) -> None:
         sys.stdout.write(f"{parser.prog} {version()}\n")
         parser.exit()
 

@@ -49,7 +49,7 @@ def check_spec(
         return CheckOutcome(Summary("check", Status.CONVERGED, report, lines), prepared)
     counts = diagnosis.freedoms.counts
     lines.append(f"{plural(diagnosis.dof, 'degree')} of freedom left")
-    lines += [f"  {diagnosis.freedoms.part(k).describe()}" for k in np.flatnonzero(counts)]
+    lines += [f"  {diagnosis.freedoms.part(int(k)).describe()}" for k in np.flatnonzero(counts)]
     if diagnosis.parameters:
         lines.append(f"  parameters the constraints leave free: {', '.join(diagnosis.parameters)}")
     lines += sliding_line(diagnosis.dof - int(counts.sum()) - diagnosis.parameter_dof)

@@ -153,8 +153,9 @@ def fit_files(
             {"world_from_part": pose.tolist(), "rms": rms} for pose, rms in result.alternatives
         ],
     }
-    if result.time_limited:
-        report["message"] = time_limit_message(time_limit(method, seconds))
+    limit = time_limit(method, seconds)
+    if result.time_limited and limit is not None:
+        report["message"] = time_limit_message(limit)
     note = (
         f", {len(result.alternatives)} equally good poses (symmetric part)"
         if result.ambiguous

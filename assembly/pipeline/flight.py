@@ -17,10 +17,9 @@ from assembly.pipeline.options import checked_iterations, checked_seconds
 from assembly.pipeline.outputs import written
 from assembly.pipeline.progress import SILENT, Progress, frames
 from assembly.pipeline.summary import Summary
+from energies.tolerances import DYNAMICS_VIOLATION, FEASIBLE_VIOLATION
 
 DEFAULT_ITERATIONS = 50  # of the SQP
-FEASIBLE = 1e-8  # largest violation of a position, velocity or inequality constraint
-DYNAMICS_FEASIBLE = 1e-6  # largest violation of the dynamics, of the particle's weight
 
 
 @dataclass
@@ -32,12 +31,12 @@ class FlightOutcome:
 
 def flight_status(problem: Particle, trajectory: Trajectory) -> Status:
     """``time_limit`` where the search stopped at its time limit, else ``infeasible``
-    where a constraint or the dynamics are violated (beyond ``FEASIBLE``, and
-    ``DYNAMICS_FEASIBLE`` of the weight), else ``converged`` where the SQP stopped by its
+    where a constraint or the dynamics are violated (beyond ``FEASIBLE_VIOLATION``, and
+    ``DYNAMICS_VIOLATION`` of the weight), else ``converged`` where the SQP stopped by its
     step rule, else ``max_iterations``."""
     g = float(np.linalg.norm(problem.gravity)) or 1.0
-    feasible = trajectory.constraint_violation <= FEASIBLE and (
-        trajectory.dynamics_violation <= DYNAMICS_FEASIBLE * problem.mass * g
+    feasible = trajectory.constraint_violation <= FEASIBLE_VIOLATION and (
+        trajectory.dynamics_violation <= DYNAMICS_VIOLATION * problem.mass * g
     )
     if trajectory.time_limited:
         return Status.TIME_LIMIT

@@ -151,7 +151,7 @@ def fly_in(
         report["message"] = time_limit_message(seconds)  # a flight's path stopped short
     summary = Summary("motion", report["status"], report, motion_lines(report))
     if output is not None:
-        files = {
+        files: dict[str, str | bytes] = {
             "report.json": report_json(report),
             "motion.csv": motion_csv(motion),
             "motion.glb": motion_glb(assembled.parts, assembled.poses, motion),

@@ -41,14 +41,13 @@ def solver_path(
     from assembly.viz import pictures
 
     path = folder / name
-    options = {} if frame_count is None else {"frames": frame_count}
     pictures.animate(
         parts,
         path_of_poses,
         path,
+        frames=frame_count or pictures.GIF_FRAMES,
         title=title,
         view=view,
         progress=frames(progress, path),
-        **options,
     )
     return path

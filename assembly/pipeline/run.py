@@ -189,7 +189,9 @@ def run_spec(
         if rows:
             files["cutlist.csv"] = csv_text(rows, CUTLIST_COLUMNS)
             files["bom.csv"] = csv_text(report["parameters"]["bom"], BOM_COLUMNS)
-            files["pipeline.pcf"] = pcf_text(spec.name, solved.parts, result.poses)
+            pcf = pcf_text(spec.name, solved.parts, result.poses or {})
+            if pcf is not None:
+                files["pipeline.pcf"] = pcf
         with stage(progress, f"wrote {output}/"):
             summary.folder = written(output, files)
         shown = captions(report) if labels else False

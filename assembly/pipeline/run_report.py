@@ -7,7 +7,8 @@ import numpy as np
 
 from assembly.core.analysis import Finding, diagnose
 from assembly.core.elimination import NotFactored, unconnected
-from assembly.core.problem import Problem, State
+from assembly.core.problem import Problem
+from assembly.core.state import State
 from assembly.core.status import Status
 from assembly.piping.cutlist import bill_of_materials
 from assembly.piping.rounding import Rounding
@@ -72,7 +73,7 @@ def freedoms(
         }
     counts = diagnosis.freedoms.counts
     names = dict.fromkeys(constraint_label(spec, placement, f) for f in diagnosis.redundant)
-    moving = [diagnosis.freedoms.part(k) for k in np.flatnonzero(counts)]
+    moving = [diagnosis.freedoms.part(int(k)) for k in np.flatnonzero(counts)]
     return {
         "dof": dict(zip(diagnosis.freedoms.names, counts.tolist(), strict=True)),
         "dof_total": diagnosis.dof,
@@ -135,11 +136,10 @@ def parameter_report(rounding: Rounding, rows: list[dict]) -> dict:
     """The report's ``parameters``: each free parameter solved (continuous and as cut, the
     bound it is held at), the misfit that rounding leaves and the parameter to free,
     the cut list and the bill of materials."""
-    continuous, rounded = cast(SolveResult, rounding.continuous), cast(SolveResult, rounding.result)
-    first, last = cast(State, continuous.state), cast(State, rounded.state)
-    problem = cast(Problem, rounding.original)
+    first, last = cast(State, rounding.continuous.state), cast(State, rounding.result.state)
+    problem = rounding.original
     at_first = dict(problem.active_bounds(first))
-    at_last = dict(cast(Problem, rounding.problem).active_bounds(last))
+    at_last = dict(rounding.problem.active_bounds(last))
     solved = []
     for k in np.flatnonzero(problem.parameter_free):
         parameter = problem.parameters[k]

@@ -4,6 +4,7 @@ in a window where there is a display, else as ``view.png`` in the folder."""
 from argparse import Namespace
 from collections.abc import Callable
 from dataclasses import dataclass
+from os import PathLike
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,11 @@ class ViewOutcome:
     picture: Path | None  # the PNG written where there was no display
 
 
+def _png(written: str | PathLike[str] | None) -> Path | None:
+    """The picture written where there was no display, or None where a window showed it."""
+    return None if written is None else Path(written)
+
+
 def _run(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
     from assembly.viz import pictures
 
@@ -29,14 +35,14 @@ def _run(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
     parts = read_scene_parts(folder, list(poses))
     pose_of = {p.name: poses[p.name] for p in parts}
     shown = captions(report) if labels else False
-    return pictures.view(parts, pose_of, folder / "view.png", view=view, labels=shown)
+    return _png(pictures.view(parts, pose_of, folder / "view.png", view=view, labels=shown))
 
 
 def _motion(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
     from assembly.viz import pictures
 
     parts, poses = read_scene(folder, "motion.glb")
-    return pictures.view(parts, poses, folder / "view.png", view=view, labels=labels)
+    return _png(pictures.view(parts, poses, folder / "view.png", view=view, labels=labels))
 
 
 def _fit(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
@@ -51,7 +57,7 @@ def _fit(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
         *(str(files.get(k, report.get(k, ""))) for k in ("part", "target"))
     )
     after = next(iter(poses.values()))
-    return pictures.view_fit(moving, fixed, after, implicit, folder / "view.png", view=view)
+    return _png(pictures.view_fit(moving, fixed, after, implicit, folder / "view.png", view=view))
 
 
 def _spacetime(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
@@ -67,7 +73,9 @@ def _spacetime(folder: Path, report: dict, view: str, labels: bool) -> Path | No
         raise InputError(folder / "trajectory.csv", "rows", f"not a trajectory: {error}") from None
     if table.shape[1] != 7 or len(table) != problem.samples:
         raise InputError(folder / "trajectory.csv", "rows", "not the trajectory of its spec")
-    return pictures.view_trajectory(problem, table[:, 1:4], table[:, 4:7], folder / "view.png")
+    return _png(
+        pictures.view_trajectory(problem, table[:, 1:4], table[:, 4:7], folder / "view.png")
+    )
 
 
 def _identify(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
@@ -87,7 +95,7 @@ def _identify(folder: Path, report: dict, view: str, labels: bool) -> Path | Non
         pose = np.asarray(best["pose"], dtype=float).reshape(4, 4)
     except (KeyError, TypeError, ValueError) as error:
         raise InputError(folder / "report.json", "candidates[0].pose", str(error)) from None
-    return pictures.view_fit(part, scan, pose, implicit, folder / "view.png", view=view)
+    return _png(pictures.view_fit(part, scan, pose, implicit, folder / "view.png", view=view))
 
 
 def _batch(folder: Path) -> InputError:

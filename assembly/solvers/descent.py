@@ -15,17 +15,22 @@ Each step starts at the minimizer of the Gauss-Newton model along the direction 
 backtracks (Armijo) from there.
 """
 
+from collections.abc import Callable
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from assembly.solvers.base import Stop, armijo, model_step
+from assembly.solvers.base import Counted, Iterate, Stop, armijo, model_step
+from assembly.solvers.protocols import Options, Problem, State
 from assembly.solvers.result import Termination
+from energies.tolerances import ILU_DROP, METRIC_FLOOR, TINY
 
 PRECONDITIONERS = ("blocks", "incomplete", "none")
 
 
-def check_preconditioner(name, options):
+def check_preconditioner(name: str, options: Options) -> None:
+    """Raise ValueError where the options name no known preconditioner."""
     if options["preconditioner"] not in PRECONDITIONERS:
         raise ValueError(
             f"{name}: preconditioner is one of {', '.join(PRECONDITIONERS)}, "
@@ -33,17 +38,21 @@ def check_preconditioner(name, options):
         )
 
 
-def metric_inverse(problem, iterate, options):
+def metric_inverse(
+    problem: Problem, iterate: Iterate, options: Options
+) -> Callable[[np.ndarray], np.ndarray]:
     """A function ``g (n,) -> M^-1 g`` of the method's metric at ``iterate``."""
     inverse_scale = problem.variable_scale() ** 2
     if options["preconditioner"] == "none":
         return lambda gradient: inverse_scale * gradient
     normal = (iterate.jacobian.T @ iterate.jacobian).tocoo()
     curvature = normal.diagonal() * inverse_scale
-    floor = 1e-6 * max(float(curvature.mean()) if curvature.size else 0.0, 1e-300)
+    floor = METRIC_FLOOR * max(float(curvature.mean()) if curvature.size else 0.0, TINY)
     if options["preconditioner"] == "incomplete":
         matrix = sp.csc_matrix(normal) + sp.diags(floor / inverse_scale)
-        return spla.spilu(matrix, drop_tol=1e-4, fill_factor=4, permc_spec="MMD_AT_PLUS_A").solve
+        return spla.spilu(
+            matrix, drop_tol=ILU_DROP, fill_factor=4, permc_spec="MMD_AT_PLUS_A"
+        ).solve
     sizes = problem.block_sizes()
     block = np.repeat(np.arange(sizes.size), sizes)
     inside = block[normal.row] == block[normal.col]
@@ -57,13 +66,13 @@ def metric_inverse(problem, iterate, options):
 class SteepestDescent:
     name = "sd"
     takes_hard = False
-    options = {"preconditioner": "blocks"}
+    options: Options = {"preconditioner": "blocks"}
 
-    def init_state(self, problem, state, options):
+    def init_state(self, problem: Counted, state: State, options: Options) -> Iterate:
         check_preconditioner(self.name, options)
         return problem.iterate(state)
 
-    def update(self, problem, iterate, options):
+    def update(self, problem: Counted, iterate: Iterate, options: Options) -> Iterate:
         direction = -metric_inverse(problem, iterate, options)(iterate.gradient)
         new, _ = armijo(problem, iterate, direction, model_step(iterate, direction))
         return new
@@ -80,9 +89,9 @@ class ConjugateGradient:
 
     name = "cg"
     takes_hard = False
-    options = {"beta": "pr", "restart": None, "preconditioner": "blocks"}
+    options: Options = {"beta": "pr", "restart": None, "preconditioner": "blocks"}
 
-    def init_state(self, problem, state, options):
+    def init_state(self, problem: Counted, state: State, options: Options) -> Iterate:
         if options["beta"] not in ("pr", "fr"):
             raise ValueError(f"cg: beta is 'pr' or 'fr', got {options['beta']!r}")
         check_preconditioner(self.name, options)
@@ -90,7 +99,7 @@ class ConjugateGradient:
         iterate.memory.update(direction=None, since_restart=0)
         return iterate
 
-    def update(self, problem, iterate, options):
+    def update(self, problem: Counted, iterate: Iterate, options: Options) -> Iterate:
         preconditioned = metric_inverse(problem, iterate, options)(iterate.gradient)
         steepest = -preconditioned
         previous = iterate.memory["direction"]

@@ -14,16 +14,37 @@ of the rows with the largest values, by central differences of the exact gradien
 it. Random probes follow where the curvature shows no way down.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Literal, cast, overload
+
 import numpy as np
 import scipy.sparse as sp
+
+from energies.tolerances import ESCAPE_DECREASE, NEGATIVE_CURVATURE
+
+if TYPE_CHECKING:
+    from assembly.solvers.protocols import ConstrainedProblem, Problem, State
 
 SUBSPACE = 48  # unknowns whose Hessian is differenced: 2 * SUBSPACE gradient evaluations
 DIFFERENCE = 1e-4  # scaled step of the central differences
 STEPS = 2.0 ** -np.arange(-1, 12)  # scaled steps tried along a direction of negative curvature
-DECREASE = 1e-9  # relative decrease that counts as leaving
+PROBE = 1e-2  # scaled length of a random probe
 
 
-def measure(problem, state, jacobian=True):
+@overload
+def measure(
+    problem: Problem, state: State, jacobian: Literal[True] = True
+) -> tuple[np.ndarray, sp.csr_matrix]: ...
+
+
+@overload
+def measure(problem: Problem, state: State, jacobian: Literal[False]) -> np.ndarray: ...
+
+
+def measure(
+    problem: Problem, state: State, jacobian: bool = True
+) -> np.ndarray | tuple[np.ndarray, sp.csr_matrix]:
     """``F``'s residual ``(N,)`` (and its Jacobian ``(N, n)`` CSR with ``jacobian``)."""
     if jacobian:
         values, matrix = problem.evaluate(state)
@@ -31,7 +52,7 @@ def measure(problem, state, jacobian=True):
         values, matrix = problem.residual(state), None
     if not getattr(problem, "has_hard", False):
         return (values, matrix) if jacobian else values
-    constraints = problem.constraints(state, jacobian=jacobian)
+    constraints = cast("ConstrainedProblem", problem).constraints(state, jacobian=jacobian)
     violated = constraints.inequality < 0
     values = np.concatenate(
         [values, constraints.equality, np.where(violated, constraints.inequality, 0.0)]
@@ -42,12 +63,12 @@ def measure(problem, state, jacobian=True):
     return values, sp.vstack([matrix, constraints.equality_jacobian, inequality], format="csr")
 
 
-def escape(problem, state, rng):
+def escape(problem: Problem, state: State, rng: np.random.Generator) -> tuple[State, float] | None:
     """``(state, scaled step length)`` of lower ``F`` near a stationary ``state``, or ``None``."""
     if problem.size == 0:
         return None
     values, matrix = measure(problem, state)
-    target = float(values @ values) * (1.0 - DECREASE)
+    target = float(values @ values) * (1.0 - ESCAPE_DECREASE)
     scale = problem.variable_scale()
     columns = _columns_of_largest_rows(values, matrix)
     directions = _negative_curvature(problem, state, columns, scale)
@@ -55,7 +76,7 @@ def escape(problem, state, rng):
     found = _lowest(problem, state, steps, scale, target)
     if found is None:
         probes = rng.normal(size=(4 * max(1, min(problem.size, 16)), problem.size))
-        probes *= 1e-2 / np.linalg.norm(probes, axis=1, keepdims=True)
+        probes *= PROBE / np.linalg.norm(probes, axis=1, keepdims=True)
         found = _lowest(problem, state, probes, scale, target)
     return found
 
@@ -107,8 +128,8 @@ def _negative_curvature(problem, state, columns, scale):
         backward = _chart_gradient(problem, state, -delta)
         hessian[:, k] = (forward - backward)[columns] * scale[columns] / (2.0 * DIFFERENCE)
     eigenvalues, vectors = np.linalg.eigh(0.5 * (hessian + hessian.T))
-    floor = -1e-6 * max(1.0, float(np.abs(eigenvalues).max()))
-    directions = []
+    floor = -NEGATIVE_CURVATURE * max(1.0, float(np.abs(eigenvalues).max()))
+    directions: list[np.ndarray] = []
     for value, vector in zip(eigenvalues, vectors.T, strict=True):
         if value < floor and len(directions) < 3:
             direction = np.zeros(problem.size)

@@ -32,32 +32,40 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from assembly.solvers.base import Stop
+from assembly.solvers.base import Counted, Iterate, Stop
+from assembly.solvers.protocols import Options, Problem, State
 from assembly.solvers.result import Termination
-
-BLOCK_FLOOR = 1e-2  # of the stiffest scaled diagonal entry of the same block
-RESOLVED_DAMPING = 1e-10  # damping below which a singular system's step may be noise
+from energies.tolerances import (
+    BLOCK_FLOOR,
+    CG_TOLERANCE,
+    INITIAL_DAMPING,
+    MIN_DAMPING,
+    NO_PREDICTED_DECREASE,
+    RESOLVED_DAMPING,
+    SCALING_FLOOR,
+    TINY,
+)
 
 
 class LevenbergMarquardt:
     name = "newton"
     takes_hard = False
-    options = {
-        "damping": 1e-4,
-        "min_damping": 1e-8,
+    options: Options = {
+        "damping": INITIAL_DAMPING,
+        "min_damping": MIN_DAMPING,
         "linear_solver": "auto",
         "direct_limit": 2_000_000,
         "max_rejections": 30,
     }
 
-    def init_state(self, problem, state, options):
+    def init_state(self, problem: Counted, state: State, options: Options) -> Iterate:
         if options["linear_solver"] not in ("auto", "direct", "cg"):
             raise ValueError("newton: linear_solver is 'auto', 'direct' or 'cg'")
         iterate = problem.iterate(state)
         iterate.memory.update(damping=options["damping"], start_norm=np.sqrt(iterate.energy))
         return iterate
 
-    def update(self, problem, iterate, options):
+    def update(self, problem: Counted, iterate: Iterate, options: Options) -> Iterate:
         jac = iterate.jacobian
         rhs = -(jac.T @ iterate.residual)
         if hasattr(problem, "at_bounds"):
@@ -68,7 +76,7 @@ class LevenbergMarquardt:
         normal = (jac.T @ jac).tocsr()
         scaling = marquardt_scaling(problem, normal)
         mu = iterate.memory["damping"]
-        relative = np.sqrt(iterate.energy) / max(iterate.memory["start_norm"], 1e-300)
+        relative = np.sqrt(iterate.energy) / max(iterate.memory["start_norm"], TINY)
         for _ in range(options["max_rejections"]):
             lam = mu * relative
             delta = solve_spd(normal + sp.diags(lam * scaling), rhs, options)
@@ -87,15 +95,15 @@ class LevenbergMarquardt:
                 candidate.memory.update(damping=mu, start_norm=iterate.memory["start_norm"])
                 candidate.step = float(np.linalg.norm(delta / problem.variable_scale()))
                 return candidate
-            if predicted <= 1e-30 * max(iterate.energy, 1e-300):
+            if predicted <= NO_PREDICTED_DECREASE * max(iterate.energy, TINY):
                 if lam >= RESOLVED_DAMPING:
                     break  # a well-posed step that predicts no decrease: a minimum
-                mu = max(mu, RESOLVED_DAMPING / max(relative, 1e-300))
+                mu = max(mu, RESOLVED_DAMPING / max(relative, TINY))
             mu *= 4.0
         raise Stop(Termination.SMALL_STEP, "no damped Gauss-Newton step lowers the energy")
 
 
-def marquardt_scaling(problem, normal):
+def marquardt_scaling(problem: Problem, normal: sp.csr_matrix) -> np.ndarray:
     """``(n,)`` diagonal ``D`` of the damping: ``diag(J^T J)``, floored per block (see above)."""
     scale = problem.variable_scale()
     scaled = normal.diagonal() * scale**2
@@ -104,12 +112,12 @@ def marquardt_scaling(problem, normal):
     block_max = np.zeros(sizes.size)
     np.maximum.at(block_max, block, scaled)
     floor = np.maximum(
-        BLOCK_FLOOR * block_max[block], 1e-10 * max(float(scaled.max(initial=0.0)), 1e-300)
+        BLOCK_FLOOR * block_max[block], SCALING_FLOOR * max(float(scaled.max(initial=0.0)), TINY)
     )
     return np.maximum(scaled, floor) / scale**2
 
 
-def solve_spd(matrix, rhs, options):
+def solve_spd(matrix: sp.spmatrix, rhs: np.ndarray, options: Options) -> np.ndarray:
     """Solve a sparse symmetric positive definite system by the configured method."""
     method = options["linear_solver"]
     if method == "auto":
@@ -119,7 +127,7 @@ def solve_spd(matrix, rhs, options):
         return factor.solve(rhs)
     preconditioner = _block_jacobi(matrix)
     solution, info = spla.cg(
-        matrix, rhs, rtol=1e-12, maxiter=10 * matrix.shape[0], M=preconditioner
+        matrix, rhs, rtol=CG_TOLERANCE, maxiter=10 * matrix.shape[0], M=preconditioner
     )
     if info < 0:
         raise Stop(Termination.FAILED, "conjugate gradients broke down")
@@ -136,7 +144,7 @@ def _block_jacobi(matrix, block=6):
     rows = np.broadcast_to(starts[:, None, None] + np.arange(block)[:, None], shape)
     cols = np.broadcast_to(starts[:, None, None] + np.arange(block)[None, :], shape)
     blocks = np.asarray(dense[rows.ravel(), cols.ravel()]).reshape(-1, block, block)
-    inverse = np.linalg.inv(blocks + 1e-300 * np.eye(block))
+    inverse = np.linalg.inv(blocks + TINY * np.eye(block))
     tail = dense.diagonal()[full:]
     tail = np.where(tail != 0, 1.0 / np.where(tail != 0, tail, 1.0), 1.0)
 

@@ -9,6 +9,7 @@ Return codes and nlopt's exceptions map to ``Termination`` here and nowhere else
 """
 
 import time
+from typing import Any, cast
 
 import nlopt
 import numpy as np
@@ -23,7 +24,14 @@ from assembly.solvers.base import (
     stalled,
 )
 from assembly.solvers.escape import escape
-from assembly.solvers.result import Termination
+from assembly.solvers.protocols import ConstrainedProblem, Options, Problem, State
+from assembly.solvers.result import SolveResult, Termination
+from energies.tolerances import (
+    LEAST_SECONDS,
+    NLOPT_CONSTRAINT_SHARE,
+    NLOPT_ENERGY_SHARE,
+    ROW_SPACE_RANK,
+)
 
 TAKES_EQUALITY = {
     "LD_SLSQP",
@@ -59,7 +67,8 @@ NEEDS_LOCAL = {
 }
 
 
-def algorithm_names():
+def algorithm_names() -> list[str]:
+    """The names of nlopt's algorithms, as ``nlopt:<ALGORITHM>`` takes them."""
     return sorted(
         n
         for n in dir(nlopt)
@@ -71,9 +80,9 @@ class NloptSolver:
     """``nlopt:<ALGORITHM>``, e.g. ``nlopt:LD_LBFGS`` or ``nlopt:LD_SLSQP``."""
 
     takes_hard = True
-    options = {"max_evaluations": None, "bounds": None}
+    options: Options = {"max_evaluations": None, "bounds": None}
 
-    def __init__(self, algorithm):
+    def __init__(self, algorithm: str) -> None:
         if algorithm not in algorithm_names():
             raise ValueError(f"unknown nlopt algorithm {algorithm!r}")
         self.algorithm = algorithm
@@ -81,11 +90,11 @@ class NloptSolver:
         self.derivative_free = algorithm.split("_")[0] in ("LN", "GN")
         self.global_ = algorithm.split("_")[0] in ("GN", "GD", "G")
 
-    def check_hard(self, problem):
+    def check_hard(self, problem: Problem) -> None:
         """Refuse hard constraints of kinds the algorithm cannot take (ValueError)."""
         if not getattr(problem, "has_hard", False):
             return
-        constraints = problem.constraints(problem.initial_state())
+        constraints = cast(ConstrainedProblem, problem).constraints(problem.initial_state())
         if constraints.equality.size and self.algorithm not in TAKES_EQUALITY:
             raise ValueError(
                 f"method {self.name!r} cannot take hard equality constraints; nlopt "
@@ -97,7 +106,7 @@ class NloptSolver:
                 f"algorithms that do: {', '.join(sorted(TAKES_INEQUALITY))} (or use 'sqp')"
             )
 
-    def solve(self, problem, state=None, **options):
+    def solve(self, problem: Problem, state: State = None, **options: Any) -> SolveResult:
         """Minimize as ``base.run`` does, with nlopt's algorithm between escapes.
 
         An iteration is an evaluation that improves on the best point so far: lower
@@ -152,7 +161,7 @@ class NloptSolver:
         cache = {np.zeros(n).tobytes(): (start, problem.retraction_jacobian(np.zeros(n)))}
         tolerance = options["constraint_tolerance"]
         best = {"iterate": start, "x": np.zeros(n)}
-        stop = {"reason": None}
+        stop: dict[str, tuple[Termination, str] | None] = {"reason": None}
         # the objective reaches the optimizer through this list, emptied after the run:
         # nlopt holds the objective in C++, where a cycle through it is never collected
         # (it would keep the problem and its distance trees alive past the exit)
@@ -196,7 +205,7 @@ class NloptSolver:
         opt.set_min_objective(objective)
         self._configure(opt, problem, start.state, options)
         if deadline is not None:
-            opt.set_maxtime(max(deadline - time.perf_counter(), 1e-3))
+            opt.set_maxtime(max(deadline - time.perf_counter(), LEAST_SECONDS))
         if getattr(problem, "has_hard", False):
             self._add_constraints(opt, problem, at, options)
         termination, message = Termination.SMALL_STEP, ""
@@ -233,7 +242,7 @@ class NloptSolver:
             per_iteration = 20 * problem.size if self.derivative_free else 2
             limit = options["max_iterations"] * per_iteration
         opt.set_maxeval(int(limit))
-        opt.set_ftol_abs(options["tolerance"] * 1e-3)
+        opt.set_ftol_abs(options["tolerance"] * NLOPT_ENERGY_SHARE)
         opt.set_xtol_abs(options["step_tolerance"])
         if not getattr(problem, "has_hard", False):
             opt.set_stopval(options["tolerance"])
@@ -255,13 +264,13 @@ class NloptSolver:
         if self.algorithm in NEEDS_LOCAL:
             local_algorithm = nlopt.LN_BOBYQA if self.derivative_free else nlopt.LD_LBFGS
             local = nlopt.opt(local_algorithm, problem.size)
-            local.set_ftol_abs(options["tolerance"] * 1e-3)
+            local.set_ftol_abs(options["tolerance"] * NLOPT_ENERGY_SHARE)
             local.set_xtol_abs(options["step_tolerance"])
             opt.set_local_optimizer(local)
 
     def _add_constraints(self, opt, problem, at, options):
         sample = at(np.zeros(problem.size))[0].memory["constraints"]
-        tolerance = options["constraint_tolerance"] * 1e-2
+        tolerance = options["constraint_tolerance"] * NLOPT_CONSTRAINT_SHARE
         rows = _row_space(sample.equality_jacobian.toarray())
 
         def equality(result, x, grad):
@@ -304,7 +313,7 @@ def _row_space(jacobian):
     if jacobian.shape[0] == 0:
         return np.zeros((0, 0))
     u, singular, _ = np.linalg.svd(jacobian, full_matrices=False)
-    rank = int(np.sum(singular > 1e-9 * max(1.0, singular.max(initial=0.0))))
+    rank = int(np.sum(singular > ROW_SPACE_RANK * max(1.0, singular.max(initial=0.0))))
     return u[:, :rank]
 
 

@@ -23,14 +23,27 @@ instead of a singular matrix.
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from assembly.core.problem import Constraints
+from assembly.core.state import Constraints
 from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
-from assembly.solvers.base import Stop
+from assembly.solvers.base import Counted, Iterate, Stop
 from assembly.solvers.newton import marquardt_scaling
+from assembly.solvers.protocols import Options, State
 from assembly.solvers.result import Termination
+from energies.tolerances import (
+    ARMIJO,
+    DEPENDENT,
+    INITIAL_DAMPING,
+    KKT_REGULARIZATION,
+    MIN_DAMPING,
+    NO_CURVATURE,
+    PENALTY_MARGIN,
+    QP_TOLERANCE,
+    TINY,
+)
 
 
 @dataclass(frozen=True)
@@ -40,15 +53,15 @@ class KKTSolution:
 
 
 def solve_kkt(
-    hessian,
-    gradient,
-    jacobian,
-    values,
-    regularization=1e-10,
-    refinements=3,
-    banded=False,
-    metric=1.0,
-):
+    hessian: sp.spmatrix,
+    gradient: np.ndarray,
+    jacobian: sp.spmatrix,
+    values: np.ndarray,
+    regularization: float = KKT_REGULARIZATION,
+    refinements: int = 3,
+    banded: bool = False,
+    metric: float | np.ndarray = 1.0,
+) -> KKTSolution:
     """The step and multipliers of ``min g^T d + d^T H d / 2`` s.t. ``values + jacobian d = 0``.
 
     Parameters
@@ -82,14 +95,14 @@ def solve_kkt(
         try:
             return _solve_condensed(hessian, gradient, jacobian, values, banded)
         except (RuntimeError, np.linalg.LinAlgError):  # singular: redundant or free rows
-            regularization = 1e-10
+            regularization = KKT_REGULARIZATION
     exact = sp.bmat([[hessian, jacobian.T], [jacobian, None]], format="csc")
     rhs = np.concatenate([-gradient, -values])
     h_scale = max(1.0, float(np.abs(hessian.diagonal()).max(initial=0.0)))
     row_norms = np.asarray(jacobian.multiply(jacobian).sum(axis=1)).ravel()
     a_scale = max(1.0, float(row_norms.max(initial=0.0)))
     diagonal = np.abs(hessian.diagonal())
-    e1 = regularization * np.where(diagonal > 1e-12 * h_scale, diagonal, h_scale * metric)
+    e1 = regularization * np.where(diagonal > NO_CURVATURE * h_scale, diagonal, h_scale * metric)
     e2 = regularization * a_scale
     regularized = sp.bmat(
         [[hessian + sp.diags(e1), jacobian.T], [jacobian, -e2 * sp.identity(m)]],
@@ -177,17 +190,17 @@ def _factor(matrix, order, symmetric):
 
 
 def solve_qp(
-    hessian,
-    gradient,
-    constraints,
-    regularization=1e-10,
-    max_changes=100,
-    tolerance=1e-9,
-    metric=1.0,
-    banded=False,
-    active=None,
-    blocks=None,
-):
+    hessian: sp.spmatrix,
+    gradient: np.ndarray,
+    constraints: Constraints,
+    regularization: float = KKT_REGULARIZATION,
+    max_changes: int = 100,
+    tolerance: float = QP_TOLERANCE,
+    metric: float | np.ndarray = 1.0,
+    banded: bool = False,
+    active: np.ndarray | None = None,
+    blocks: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Active-set solution of the QP ``min g^T d + d^T H d / 2`` s.t. ``c_eq + A_eq d = 0``,
     ``c_in + A_in d >= 0``; returns ``(step, mu_eq, mu_in (q,), active rows)``.
 
@@ -285,10 +298,9 @@ def _swapped(used, mu_used, violated, values, blocks):
     return np.union1d(np.delete(used, mine[np.argmin(ratio)]), [row]).astype(np.int64)
 
 
-DEPENDENT = 1e-6  # a row whose part outside its block's span is below this share of it
-
-
-def independent_rows(rows, blocks=None):
+def independent_rows(
+    rows: npt.ArrayLike, blocks: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
     """The sorted rows of ``rows`` (in order of preference) that are independent in blocks.
 
     ``blocks`` is ``(block (q,), vector (q, w))`` as in ``solve_qp``; a row is kept where
@@ -350,7 +362,8 @@ def _constraints_of(problem, iterate):
     )
 
 
-def l1_violation(constraints):
+def l1_violation(constraints: Constraints) -> float:
+    """``sum |c_eq| + sum max(0, -c_in)``: the violation in the L1 merit function."""
     return float(
         np.abs(constraints.equality).sum() + np.maximum(0.0, -constraints.inequality).sum()
     )
@@ -369,23 +382,23 @@ class SQP:
 
     name = "sqp"
     takes_hard = True
-    options = {
-        "regularization": 1e-10,
+    options: Options = {
+        "regularization": KKT_REGULARIZATION,
         "max_backtracks": 40,
-        "damping": 1e-4,
-        "min_damping": 1e-8,
+        "damping": INITIAL_DAMPING,
+        "min_damping": MIN_DAMPING,
     }
 
-    def init_state(self, problem, state, options):
+    def init_state(self, problem: Counted, state: State, options: Options) -> Iterate:
         iterate = problem.iterate(state)
         iterate.memory.update(
             penalty=0.0,
             damping=options["damping"],
-            start_norm=max(np.sqrt(iterate.energy), 1e-300),
+            start_norm=max(np.sqrt(iterate.energy), TINY),
         )
         return iterate
 
-    def update(self, problem, iterate, options):
+    def update(self, problem: Counted, iterate: Iterate, options: Options) -> Iterate:
         constraints = _constraints_of(problem, iterate)
         soft_gradient = 2.0 * (iterate.jacobian.T @ iterate.residual)
         normal = (iterate.jacobian.T @ iterate.jacobian).tocsr()
@@ -397,7 +410,7 @@ class SQP:
             hessian, soft_gradient, constraints, options["regularization"], metric=metric
         )
         largest = max(np.abs(mu_eq).max(initial=0.0), np.abs(mu_in).max(initial=0.0))
-        penalty = max(iterate.memory["penalty"], 2.0 * largest + 1e-12)
+        penalty = max(iterate.memory["penalty"], 2.0 * largest + PENALTY_MARGIN)
         violation = l1_violation(constraints)
         merit = iterate.energy + penalty * violation
         slope = min(float(soft_gradient @ step) - penalty * violation, 0.0)
@@ -409,13 +422,13 @@ class SQP:
             return state, value
 
         state, new_merit = merit_at(step)
-        alpha, accepted = 1.0, new_merit <= merit + 1e-4 * slope and np.isfinite(new_merit)
+        alpha, accepted = 1.0, new_merit <= merit + ARMIJO * slope and np.isfinite(new_merit)
         for _ in range(options["max_backtracks"]):
             if accepted:
                 break
             alpha *= 0.5
             state, new_merit = merit_at(alpha * step)
-            accepted = new_merit <= merit + 1e-4 * alpha * slope and np.isfinite(new_merit)
+            accepted = new_merit <= merit + ARMIJO * alpha * slope and np.isfinite(new_merit)
         else:
             raise Stop(Termination.SMALL_STEP, "the merit function found no decrease")
         predicted = -float(soft_gradient @ step + 0.5 * step @ (hessian @ step)) + penalty * (

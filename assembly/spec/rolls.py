@@ -3,7 +3,8 @@
 import numpy as np
 
 from assembly.core.analysis import PartFreedom
-from assembly.core.problem import Problem, State
+from assembly.core.problem import Problem
+from assembly.core.state import State
 from assembly.spec.reading import Spec
 
 PARALLEL_COSINE = 0.999  # a freedom's axis within 2.6 degrees of a mate's axis is along it

@@ -29,15 +29,27 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 from scipy.spatial.transform import Rotation, Slerp
 
-from assembly.core.problem import Constraints
+from assembly.core.state import Constraints
+from assembly.dynamics.motion.body import Body
 from assembly.solvers.sqp import solve_qp
+from energies.implicit import MeshImplicit
 from energies.rotations import left_jacobian, log, point_jacobian, retract, skew
+from energies.tolerances import (
+    DAMPING_FLOOR,
+    DIAGONAL_FLOOR,
+    INITIAL_DAMPING,
+    MERIT_SLACK,
+    MULTIPLIER_SIGN,
+    PATH_REGULARIZATION,
+    PATH_STEP_TOLERANCE,
+    PENALTY_MARGIN,
+)
 
 CUTOFF = 0.5  # part lengths: beyond, a surface point is far from every part in place
-DAMPING, MIN_DAMPING = 1e-4, 1e-12  # of diag(J^T J): the Gauss-Newton model's damping
 
 
 @dataclass
@@ -63,7 +75,7 @@ class Solved:
     converged: bool
 
 
-def eased(start, end, n):
+def eased(start: np.ndarray, end: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """The straight rest-to-rest path: ``(rotations (n, 3, 3), translations (n, 3))`` from
     ``start`` to ``end`` (4x4), translation along the line and rotation by slerp, with the
     smooth-step profile ``3u^2 - 2u^3``; samples 0, 1 at the start and ``n-2, n-1`` at the end."""
@@ -93,7 +105,17 @@ class PathProblem:
     (sqrt(h) f_i, sqrt(h) tau_i / L)``.
     """
 
-    def __init__(self, body, start, end, duration, samples, obstacles=None, margin=0.0, floor=None):
+    def __init__(
+        self,
+        body: Body,
+        start: npt.ArrayLike,
+        end: npt.ArrayLike,
+        duration: float,
+        samples: int,
+        obstacles: MeshImplicit | None = None,
+        margin: float = 0.0,
+        floor: float | None = None,
+    ) -> None:
         if samples < 5:
             raise ValueError("a path needs at least 5 samples")
         self.body, self.obstacles, self.margin = body, obstacles, float(margin)
@@ -115,18 +137,18 @@ class PathProblem:
 
     # paths
 
-    def path(self, rotations, translations):
+    def path(self, rotations: np.ndarray, translations: np.ndarray) -> Path:
         """A ``Path`` of poses, with the forces and torques they need."""
         path = Path(rotations, translations, None, None)
         forces, torques = self.dynamics(path)[0]
         path.forces, path.torques = forces, torques
         return path
 
-    def straight(self):
+    def straight(self) -> Path:
         """The eased straight path."""
         return self.path(*eased(self.start, self.end, self.n))
 
-    def moved(self, path, step):
+    def moved(self, path: Path, step: np.ndarray) -> Path:
         """The path moved by an increment ``(size,)``."""
         rotations, translations = path.rotations.copy(), path.translations.copy()
         rotations[self.free], translations[self.free] = retract(
@@ -134,13 +156,15 @@ class PathProblem:
         )
         return self.path(rotations, translations)
 
-    def effort(self, path):
+    def effort(self, path: Path) -> float:
         """``h sum(|f|^2 + |tau|^2 / L^2)``."""
         return float(
             self.h * (np.sum(path.forces**2) + np.sum(path.torques**2) / self.body.length**2)
         )
 
-    def residual(self, path, jacobian=False):
+    def residual(
+        self, path: Path, jacobian: bool = False
+    ) -> tuple[np.ndarray, sp.csr_matrix | None]:
         """The effort's residual ``(6 (n - 2),)`` (``|r|^2`` is the effort) and its Jacobian."""
         (forces, torques), matrix = self.dynamics(path, jacobian)
         r = self.weights * np.concatenate([forces, torques], axis=1).ravel()
@@ -158,7 +182,9 @@ class PathProblem:
         momentum = np.einsum("jab,jb->ja", inertia, phi) / self.h
         return q, phi, inertia, momentum, np.linalg.inv(left_jacobian(phi))
 
-    def dynamics(self, path, jacobian=False):
+    def dynamics(
+        self, path: Path, jacobian: bool = False
+    ) -> tuple[tuple[np.ndarray, np.ndarray], sp.csr_matrix | None]:
         """``(forces, torques)``, each ``(n - 2, 3)``, that the poses need at the interior
         samples and, with ``jacobian``, their sparse Jacobian ``(6 (n - 2), size)`` (rows
         per sample: force then torque)."""
@@ -205,7 +231,9 @@ class PathProblem:
 
     # clearance
 
-    def clearance(self, path, jacobian=False):
+    def clearance(
+        self, path: Path, jacobian: bool = False
+    ) -> tuple[np.ndarray, sp.csr_matrix | None]:
         """Clearance rows: the signed distance of each surface sample at each unknown pose
         to the parts in place, less ``margin`` (``len(free) K`` rows), then its height
         over the floor, less ``margin``, where there is one; and their Jacobian."""
@@ -257,7 +285,13 @@ class PathProblem:
         return value - self.margin, gradient
 
 
-def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6, deadline=None):
+def solve_path(
+    problem: PathProblem,
+    path: Path | None = None,
+    max_iterations: int = 100,
+    tolerance: float = PATH_STEP_TOLERANCE,
+    deadline: float | None = None,
+) -> Solved:
     """Minimize the effort of a part's path subject to its clearance.
 
     Each iteration solves the QP of the Gauss-Newton model of the effort, damped as
@@ -273,7 +307,7 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6, deadline=
     """
     path = problem.straight() if path is None else path
     penalty, converged, iterations, active = 0.0, False, 0, None
-    damping = DAMPING
+    damping = INITIAL_DAMPING
 
     def merit(candidate):
         clear = problem.clearance(candidate)[0]
@@ -286,15 +320,15 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6, deadline=
         r, jac = problem.residual(path, jacobian=True)
         clear, clear_jac = problem.clearance(path, jacobian=True)
         normal = (jac.T @ jac).tocsr()
-        scaling = np.maximum(normal.diagonal(), 1e-12 * normal.diagonal().max(initial=1.0))
+        scaling = np.maximum(normal.diagonal(), DIAGONAL_FLOOR * normal.diagonal().max(initial=1.0))
         constraints = Constraints(np.zeros(0), sp.csr_matrix((0, problem.size)), clear, clear_jac)
         for _ in range(30):
             hessian = 2.0 * (normal + sp.diags(damping * scaling))
             step, _, mu_in, active = solve_qp(
-                hessian, 2.0 * (jac.T @ r), constraints, regularization=1e-12, banded=True,
-                active=active, metric=problem.scale**-2.0,
+                hessian, 2.0 * (jac.T @ r), constraints, regularization=PATH_REGULARIZATION,
+                banded=True, active=active, metric=problem.scale**-2.0,
             )  # fmt: skip
-            penalty = max(penalty, 2.0 * np.abs(mu_in).max(initial=0.0) + 1e-12)
+            penalty = max(penalty, 2.0 * np.abs(mu_in).max(initial=0.0) + PENALTY_MARGIN)
             before = merit(path)
             candidate = problem.moved(path, step)
             after = merit(candidate)
@@ -303,15 +337,17 @@ def solve_path(problem, path=None, max_iterations=100, tolerance=1e-6, deadline=
             predicted += penalty * float(np.maximum(0.0, -clear).sum())
             predicted -= penalty * float(np.maximum(0.0, -(clear + clear_jac @ step)).sum())
             gain = (before - after) / predicted if predicted > 0 else -1.0
-            if after <= before + 1e-12 * max(before, 1.0) and np.isfinite(after):
-                damping = max(damping / 4.0, MIN_DAMPING) if gain > 0.75 else damping
+            if after <= before + MERIT_SLACK * max(before, 1.0) and np.isfinite(after):
+                damping = max(damping / 4.0, DAMPING_FLOOR) if gain > 0.75 else damping
                 damping = damping * 4.0 if gain < 0.25 else damping
                 break
             damping *= 4.0
         else:
             break
         path = candidate
-        settled = mu_in.min(initial=0.0) >= -1e-8 * max(1.0, np.abs(mu_in).max(initial=0.0))
+        settled = mu_in.min(initial=0.0) >= -MULTIPLIER_SIGN * max(
+            1.0, np.abs(mu_in).max(initial=0.0)
+        )
         moved = np.abs(step.reshape(-1, 6) * [1, 1, 1, *(3 * [problem.body.length])])
         if moved.max(initial=0.0) <= tolerance * problem.body.length and settled:
             converged = True
