@@ -36,8 +36,9 @@ def check_spec(
     prepared = prepare(spec_path, method, snap, progress)
     spec, problem = prepared.spec, prepared.problem
     lines = [
-        f"{spec.path}: {len(spec.parts)} parts, {len(spec.constraints)} constraints, "
-        f"{problem.size} unknowns, method {prepared.method}",
+        f"{spec.path}: {plural(len(spec.parts), 'part')}, "
+        f"{plural(len(spec.constraints), 'constraint')}, {plural(problem.size, 'unknown')}, "
+        f"method {prepared.method}",
         *feature_lines(spec),
     ]
     report: dict = {"command": "check", "spec": str(spec.path)}

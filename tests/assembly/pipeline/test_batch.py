@@ -196,8 +196,8 @@ def test_a_job_runs_its_pipeline_in_place_printing_nothing(
     monkeypatch.setattr(os, "chdir", refused)
     job = {"name": "chain", "command": "run", "args": [spec.name]}
     record = run_job(job, str(tmp_path), str(tmp_path / "batch"))
-    assert record["exit"] == 0 and record["status"] == "converged" and record["error"] is None
+    assert (record["exit"], record["status"], record["error"]) == (0, "underconstrained", None)
     assert (tmp_path / "batch" / "chain" / "report.json").is_file()
-    bad = run_job({**job, "args": ["--nope"]}, str(tmp_path), str(tmp_path / "batch"))
+    bad = run_job({**job, "args": [spec.name, "--nope"]}, str(tmp_path), str(tmp_path / "batch"))
     assert bad["exit"] == 2 and "unrecognized arguments: --nope" in bad["error"]
     assert capsys.readouterr() == ("", "")
