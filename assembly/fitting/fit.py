@@ -15,7 +15,7 @@ depend on the starting pose:
    nearly, the search turns each of the best three by 12 degrees in 12 directions and
    halves again, while that finds better poses; the lowest trimmed RMS wins;
 3. the winner is refined on all samples (a query costs 1 to 2 microseconds a point) until
-   its step is below ``STEP_TOLERANCE``, at most ``REFINE_ITERATIONS`` iterations; for
+   its step is below ``FIT_STEP_TOLERANCE``, at most ``REFINE_ITERATIONS`` iterations; for
    another method, on up to 10,000 samples and then by that method on all of them.
 
 A fit that leaves fewer than ``MIN_INLIERS`` of its samples near the target searches
@@ -45,6 +45,15 @@ from energies.implicit import MeshImplicit, PointsImplicit
 from energies.losses import LOSSES, robust_scale
 from energies.rotations import exp, log
 from energies.terms import PointOnSurface
+from energies.tolerances import (
+    CLOUD_STEP_TOLERANCE,
+    EQUALLY_GOOD_SLACK,
+    FIT_STEP_TOLERANCE,
+    LEAST_SECONDS,
+    ROBUST_SCALE_FLOOR,
+    STAGE_STILL_DEG,
+    STAGE_STILL_SHIFT,
+)
 
 # scales, in noise deviations: 95% efficiency for Huber and Cauchy; truncation at 3.5
 # deviations drops 0.05% of Gaussian residuals, so it is as efficient as least squares
@@ -67,12 +76,9 @@ REFINE_ITERATIONS = 12  # at most, on all samples, from the search's optimum
 INLIER_DISTANCE = 0.01  # of the target's bounding box diagonal
 MIN_INLIERS = 0.5
 POOR_FIT_RETRIES = 2
-STEP_TOLERANCE = 1e-7  # radians, or diagonals: a polished pose moves less than this
-CLOUD_STEP = 0.1  # of a point-cloud target's spacing: its refinement stops below this
 DISTINCT_DEG = 5.0
 SAME_DEG = 0.5  # polished poses closer than this are one: a round keeps only the best
 EQUALLY_GOOD = 1.25  # rms ratio within which two distinct poses count as equally good
-EQUALLY_GOOD_SIZE = 5e-4  # ... or rms difference, relative to the target's diagonal
 STOPPED_BY_RULE = (Termination.CONVERGED, Termination.STATIONARY, Termination.SMALL_STEP)
 
 
@@ -171,7 +177,7 @@ def polish_many(
     loss=None,
     trim=0.0,
     floor=0.0,
-    tolerance=STEP_TOLERANCE,
+    tolerance=FIT_STEP_TOLERANCE,
     deadline=None,
 ):
     """Levenberg-Marquardt on the fit energy of ``K`` poses at once (``solve_poses``).
@@ -352,7 +358,9 @@ class _Stage:
                 tolerance=0.0,
                 max_iterations=iterations,
                 max_escapes=0,
-                max_seconds=None if deadline is None else max(deadline - time.perf_counter(), 1e-3),
+                max_seconds=None
+                if deadline is None
+                else max(deadline - time.perf_counter(), LEAST_SECONDS),
             )
             total += result.iterations
             previous, pose = pose, result.poses["part"]
@@ -362,7 +370,7 @@ class _Stage:
             ]
             converged = result.termination in STOPPED_BY_RULE
             moved = np.linalg.norm(pose[:3, 3] - previous[:3, 3])
-            if rotation_angle_deg(pose, previous) < 1e-4 and moved < 10 * self.floor:
+            if rotation_angle_deg(pose, previous) < STAGE_STILL_DEG and moved < STAGE_STILL_SHIFT:
                 converged = True
                 break
         return pose, total, path, converged
@@ -456,7 +464,7 @@ def screen(points, target_mesh, implicit, seed=0, inlier_distance=None):
         points,
         "truncated",
         0.0,
-        1e-6,
+        ROBUST_SCALE_FLOOR,
         None,
         starts,
         [[p] for p in starts],
@@ -525,9 +533,9 @@ def fit(
         ``GLOBAL_SECONDS`` for a global nlopt ``method``.
 
     The status is ``poor_fit`` below ``min_inliers``, else ``converged`` where the
-    refinement stopped by its rule (a step below ``STEP_TOLERANCE``, or ``CLOUD_STEP``
-    of a point-cloud target's spacing; for another method, a stationary point or no
-    progress), else ``not_converged``.
+    refinement stopped by its rule (a step below ``FIT_STEP_TOLERANCE``, or
+    ``CLOUD_STEP_TOLERANCE`` of a point-cloud target's spacing; for another method, a
+    stationary point or no progress), else ``not_converged``.
     """
     if not 0.0 <= trim < 0.5:
         raise ValueError(f"trim is a fraction below one half, got {trim}")
@@ -563,16 +571,16 @@ def fit(
         inlier_distance = INLIER_DISTANCE * frame.size
     if not inlier_distance > 0:
         raise ValueError(f"inlier_distance is a positive length, got {inlier_distance}")
-    outer_implicit, implicit, floor = implicit, frame.implicit(implicit), 1e-6
+    outer_implicit, implicit, floor = implicit, frame.implicit(implicit), ROBUST_SCALE_FLOOR
     ranked, candidates, path, searched = search(
         implicit, points, poses, loss, trim, floor, rounds, deadline
     )
     iterations += searched
     pose = ranked[0]
     count = len(points) if method == "newton" else min(len(points), MEDIUM_SAMPLES)
-    tolerance = STEP_TOLERANCE
+    tolerance = FIT_STEP_TOLERANCE
     if cloud_target:  # the nearest point jumps: steps end at a fraction of the spacing
-        tolerance = max(tolerance, CLOUD_STEP * implicit.spacing / implicit.scale)
+        tolerance = max(tolerance, CLOUD_STEP_TOLERANCE * implicit.spacing / implicit.scale)
     refined = polish_many(
         implicit,
         coherent(points[:count]),
@@ -611,7 +619,7 @@ def fit(
         status = "converged" if converged else "not_converged"
     alternatives = [
         (frame.world(pose), frame.size * value)
-        for pose, value in _equally_good(candidates, EQUALLY_GOOD_SIZE)
+        for pose, value in _equally_good(candidates, EQUALLY_GOOD_SLACK)
     ]
     limited = limited or (status == "poor_fit" and retries > 0 and past)  # no retry begun
     if status == "poor_fit" and retries > 0 and not past:

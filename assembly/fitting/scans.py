@@ -14,6 +14,7 @@ import numpy as np
 import trimesh
 
 from assembly.core.part import load_mesh
+from energies.tolerances import LINE_SPREAD, UNIT_NORMAL_SLACK
 
 TEXT = {".xyz", ".pts", ".txt", ".csv"}
 CLOUD_ONLY = TEXT | {".npy", ".las", ".laz"}
@@ -53,7 +54,7 @@ def load_surface(path):
             f"a point cloud needs 3 points or more, the file holds {len(cloud.points)}"
         )
     spread = np.linalg.svd(cloud.points - cloud.points.mean(axis=0), compute_uv=False)
-    if not spread[1] > 1e-9 * spread[0]:
+    if not spread[1] > LINE_SPREAD * spread[0]:
         raise ValueError("the points lie in one place or on one line")
     return cloud
 
@@ -65,7 +66,9 @@ def _columns(array):
     if array.ndim != 2 or array.shape[1] not in (3, 6):
         raise ValueError(f"expected rows of 3 or 6 numbers (x y z [nx ny nz]), got {array.shape}")
     normals = array[:, 3:6] if array.shape[1] == 6 else None
-    if normals is not None and not np.allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-3):
+    if normals is not None and not np.allclose(
+        np.linalg.norm(normals, axis=1), 1.0, atol=UNIT_NORMAL_SLACK
+    ):
         normals = None
     return Cloud(array[:, :3], normals)
 

@@ -14,6 +14,8 @@ compared on the radii of the library part (``distance``).
 import numpy as np
 from scipy.spatial import cKDTree
 
+from energies.tolerances import TINY
+
 RADIUS_BASE = 2.0**0.25
 LOW, HIGH = 0.03, 0.25  # of the diameter: above the noise, below the whole
 QUERIES = 300
@@ -93,7 +95,7 @@ def surface_variation(size, first, second):
             second[:, column] / size - mean[:, i] * mean[:, j]
         )
     values = np.linalg.eigvalsh(covariance)
-    return np.clip(values[:, 0], 0.0, None) / np.maximum(values.sum(axis=1), 1e-300)
+    return np.clip(values[:, 0], 0.0, None) / np.maximum(values.sum(axis=1), TINY)
 
 
 def distance(scan, part):

@@ -11,6 +11,7 @@ import rtoml
 
 from assembly.core.errors import InputError
 from assembly.core.limits import MAX_MAGNITUDE, MAX_NESTING, MAX_SPEC_BYTES, file_problem
+from energies.tolerances import MIN_DIRECTION_LENGTH
 
 
 def suggestion(word, choices):
@@ -52,7 +53,7 @@ class Checker:
             [self.number(x, f"{where}[{i}]", limit=limit) for i, x in enumerate(value)],
             dtype=float,
         )
-        if nonzero and np.linalg.norm(out) < 1e-12:
+        if nonzero and np.linalg.norm(out) < MIN_DIRECTION_LENGTH:
             self.fail(where, "a direction must not have zero length")
         return out
 
