@@ -5,16 +5,11 @@ import pytest
 import trimesh
 
 from assembly.core.part import load_mesh
-from assembly.fitting.fit import (
-    LOOK_AROUND_DEG,
-    _around,
-    _distinct,
-    coherent,
-    fit,
-    polish_many,
-    pose_error,
-    screen,
-)
+from assembly.fitting.fit import fit
+from assembly.fitting.measures import pose_error
+from assembly.fitting.polish import polish_many
+from assembly.fitting.refinement import coherent
+from assembly.fitting.search import LOOK_AROUND_DEG, _around, _distinct, screen
 from energies.implicit import MeshImplicit
 from energies.rotations import exp, log, matrix_from_pose
 from tests.helpers import MESHES, REAL, assemble
@@ -186,6 +181,19 @@ def test_distinct_keeps_the_best_of_each_group_of_nearly_equal_poses():
     np.testing.assert_array_equal(_distinct(poses, rms, np.inf, 0.5), [1, 3, 4])
     np.testing.assert_array_equal(_distinct(poses, rms, 5.0, 0.5, kept=1), [1])
     np.testing.assert_array_equal(_distinct(poses, rms, 2.6, 45.0), [1])
+
+
+def test_a_poor_fit_keeps_the_attempt_with_the_most_inliers_and_counts_them_all():
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    bar = trimesh.creation.box([5.0, 1.0, 1.0])
+    alone = [fit(sphere, bar, samples=1000, seed=seed, retries=0) for seed in range(3)]
+    assert [a.status for a in alone] == ["poor_fit"] * 3
+    result = fit(sphere, bar, samples=1000, retries=2)
+    best = max(alone, key=lambda a: a.inliers)
+    assert np.array_equal(result.world_from_part, best.world_from_part)
+    assert result.inliers == best.inliers and result.status == "poor_fit"
+    assert result.iterations == sum(a.iterations for a in alone)
+    assert fit(sphere, bar, samples=1000, retries=0).iterations == alone[0].iterations
 
 
 def test_a_fit_that_goes_on_from_its_screen_is_the_fit():
