@@ -5,7 +5,8 @@ building the problem (``building``), with the error type and checks they share
 from assembly.core.errors import InputError
 from assembly.spec.building import Placement, build_problem
 from assembly.spec.checker import Checker, read_toml, suggestion
-from assembly.spec.reading import Constraint, Spec, load_spec
+from assembly.spec.constraints import Constraint
+from assembly.spec.reading import Spec, load_spec
 
 __all__ = [
     "Checker",

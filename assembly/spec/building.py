@@ -13,7 +13,7 @@ import numpy as np
 
 from assembly.core.errors import InputError
 from assembly.core.problem import Problem
-from assembly.spec.reading import WORLD
+from assembly.spec.constraints import WORLD
 from energies.registry import ENERGIES
 
 _STACKED = ("point", "vector", "direction", "number", "angle", "count")
