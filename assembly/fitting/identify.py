@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+import trimesh
 
 from assembly.core.errors import InputError, shown_path
 from assembly.core.limits import file_problem
@@ -45,7 +46,7 @@ SIGNATURE_SAMPLES = 4000
 MARGIN_INLIERS, MARGIN_COVERAGE = 0.02, 0.05
 
 
-def library_of(path):
+def library_of(path: str | Path) -> list[tuple[str, Path]]:
     """``[(name, mesh path)]`` of a library folder or manifest; ``InputError`` otherwise."""
     path = Path(path)
     if path.is_dir():
@@ -82,32 +83,41 @@ class Described(NamedTuple):
     signature: dict
 
 
-def described(points, low, high):
-    """``Described`` of points, its signature at radii from ``low`` to ``high`` of its
-    diameter."""
+def described(points: np.ndarray, low: float, high: float) -> Described:
+    """``Described`` of ``points (n, 3)`` (any frame), its signature at radii from
+    ``low`` to ``high`` of its diameter."""
     size = diameter(points)
     if not size > 0:  # a scan of one point, many times over: no part it could be
         return Described(points, 0.0, {})
     return Described(points, size, signature(points, radius_indices(low * size, high * size)))
 
 
-def described_part(mesh):
+def described_part(mesh: trimesh.Trimesh) -> Described:
     """``Described`` of a library part: ``SIGNATURE_SAMPLES`` area-weighted samples, its
     signature on the radii that are compared (``LOW`` to ``HIGH`` of its diameter)."""
     points = mesh.sample(SIGNATURE_SAMPLES, seed=np.random.default_rng(0))
     return described(points, LOW, HIGH)
 
 
-def described_scan(points):
+def described_scan(points: np.ndarray) -> Described:
     """``Described`` of a scan's points ``(n, 3)``, on the radii of every part its size
     admits."""
     return described(points, LOW / DIAMETER_ABOVE, HIGH / DIAMETER_BELOW)
 
 
-def coverage(surface, world_from_part, points, distance):
-    """The share of a part's surface samples ``(s, 3)`` (part frame) that lie, at a
-    pose ``world_from_part (4, 4)``, within ``distance`` of the scan's ``points (n, 3)``:
-    a longer look-alike is covered less."""
+def coverage(
+    surface: np.ndarray, world_from_part: np.ndarray, points: np.ndarray, distance: float
+) -> float:
+    """The share of a part's surface samples that lie near the scan at a pose: a longer
+    look-alike is covered less.
+
+    Parameters
+    ----------
+    surface : (s, 3) float, the part's surface samples, part frame
+    world_from_part : (4, 4) float, the part's pose in the scan's frame
+    points : (n, 3) float, the scan, its frame
+    distance : a sample within this of a scan point (scan units) is covered
+    """
     from scipy.spatial import cKDTree
 
     placed = surface @ world_from_part[:3, :3].T + world_from_part[:3, 3]
@@ -115,7 +125,7 @@ def coverage(surface, world_from_part, points, distance):
     return float(np.mean(gaps <= distance))
 
 
-def candidates(scan, parts, count=SCREENS):
+def candidates(scan: Described, parts: list[Described], count: int = SCREENS) -> list[int]:
     """Indices of the ``count`` library parts to screen, nearest signature first: of
     ``parts`` (``Described``), those whose diameter admits the ``scan``'s (``Described``)."""
     admitted = [
@@ -127,7 +137,7 @@ def candidates(scan, parts, count=SCREENS):
     return [admitted[k] for k in np.argsort(gaps, kind="stable")][:count]
 
 
-def ranked(entries):
+def ranked(entries: list[dict]) -> tuple[list[dict], list[dict]]:
     """Entries (dicts with ``inliers`` and ``coverage``) best first, and the ones alike:
     by inlier share, except that among those within ``MARGIN_INLIERS`` of the best share
     (the parts the scan lies on alike) the most covered comes first."""
@@ -138,12 +148,33 @@ def ranked(entries):
     return alike + [c for c in entries if c not in alike], alike
 
 
-def identify(scan, library, k=3, samples=2000, min_inliers=0.5, screens=SCREENS, fits=FITS):
-    """The ranked candidates of a scan (points ``(n, 3)``, or a mesh: ``samples`` of it)
-    against a library ``[(name, mesh path)]``: a report dict (``status``,
-    ``candidates`` with ``part``, ``inliers``, ``coverage``, ``rms``, ``pose`` (the
-    part's ``world_from_part`` in the scan's frame), ``status``; the counts of parts
-    pruned, screened and fitted)."""
+def identify(
+    scan: np.ndarray | trimesh.Trimesh,
+    library: list[tuple[str, Path]],
+    k: int = 3,
+    samples: int = 2000,
+    min_inliers: float = 0.5,
+    screens: int = SCREENS,
+    fits: int = FITS,
+) -> dict:
+    """The ranked candidates of a scan against a library.
+
+    Parameters
+    ----------
+    scan : (n, 3) float points, or a mesh (then ``samples`` of it), the scan's frame
+    library : ``[(name, mesh path)]`` (``library_of``)
+    k : the candidates reported, at most
+    samples : of a scan given as a mesh
+    min_inliers : the least inlier share of an ``identified`` scan
+    screens, fits : the library parts screened and then fitted, at most
+
+    Returns
+    -------
+    A report dict: ``status``; ``candidates`` with ``part``, ``inliers``, ``coverage``,
+    ``rms`` (scan units), ``pose`` (the part's ``world_from_part`` in the scan's frame,
+    a 4x4 list) and ``status``; the counts of parts pruned, screened and fitted, and
+    the ``seconds`` taken.
+    """
     from assembly.core.part import implicit_of
     from assembly.fitting.fit import fit
     from assembly.fitting.search import screen

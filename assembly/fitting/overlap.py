@@ -26,14 +26,14 @@ class OverlapGrid:
 
     Parameters
     ----------
-    surface_points : ``(n, 3)`` samples of the target surface, target frame
+    surface_points : (n, 3) float, samples of the target surface, target frame
 
     Attributes: ``cell``, the side of a cell (target units); ``origin (3,)``, the
     corner of cell ``(0, 0, 0)`` (target frame); ``spectrum``, the real FFT of the
     weighted surface cells ``(GRID, GRID, GRID // 2 + 1)``.
     """
 
-    def __init__(self, surface_points):
+    def __init__(self, surface_points: np.ndarray) -> None:
         self.cell = float(np.linalg.norm(np.ptp(surface_points, axis=0))) / CELLS or 1.0
         self.origin = surface_points.min(axis=0) - 1.5 * self.cell
         index = np.floor((surface_points - self.origin) / self.cell).astype(np.int64)
@@ -42,18 +42,21 @@ class OverlapGrid:
         near = ndimage.maximum_filter(occupied, size=3, mode="constant")
         self.spectrum = scipy.fft.rfftn(0.5 * (occupied + near), workers=-1)
 
-    def translations(self, points, rotations):
+    def translations(
+        self, points: np.ndarray, rotations: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Best translation of the rotated points onto the surface, for each rotation.
 
         Parameters
         ----------
-        points : ``(m, 3)`` part frame
-        rotations : ``(K, 3, 3)`` target from part
+        points : (m, 3) float, part frame
+        rotations : (K, 3, 3) float, target from part
 
         Returns
         -------
-        translations : ``(K, 3)`` target frame, so that ``R p + t`` overlaps the surface
-        overlap : ``(K,)`` the mean weight there over all ``m`` points (those outside
+        translations : (K, 3) float, target frame, so that ``R p + t`` overlaps the
+            surface
+        overlap : (K,) float, the mean weight there over all ``m`` points (those outside
             the window weigh 0): 1 where all fall in surface cells, 0 where none is near
         """
         if len(points) == 0:

@@ -23,13 +23,14 @@ TUNING = {"huber": 1.345, "cauchy": 2.385, "truncated": 3.5}
 
 
 class SideImplicit(Protocol):
-    """What a fit reads of its target: ``scale``, the length a translation is measured
-    in, and ``side_implicit``, the signed distance and its gradient at ``(n, 3)``
-    points."""
+    """What a fit reads of its target (``MeshImplicit``, ``PointsImplicit``, or either
+    in a fit's frame): ``scale``, the length a translation is measured in."""
 
     scale: float
 
-    def side_implicit(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+    def side_implicit(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distances ``(n,)`` and their gradients ``(n, 3)`` at ``points (n,
+        3)``, all in the target's frame."""
 
 
 def robust_weights(

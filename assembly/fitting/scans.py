@@ -27,8 +27,9 @@ class Cloud(NamedTuple):
     normals: np.ndarray | None = None
 
 
-def load_surface(path):
-    """A ``trimesh.Trimesh`` where the file holds triangles, else a ``Cloud``.
+def load_surface(path: str | Path) -> trimesh.Trimesh | Cloud:
+    """A ``trimesh.Trimesh`` where the file holds triangles, else a ``Cloud``, in the
+    file's frame and units.
 
     Raises ValueError with the reason where the file holds neither, or where a
     coordinate is not finite.

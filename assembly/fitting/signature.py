@@ -23,9 +23,10 @@ BINS = np.linspace(0.0, np.sqrt(1.0 / 3.0), 9)
 MIN_NEIGHBOURS = 8
 
 
-def diameter(points):
-    """The largest distance between two of ``points (n, 3)``, to a few percent: the
-    largest extent over 31 directions (the principal axes and a fixed spread)."""
+def diameter(points: np.ndarray) -> float:
+    """The largest distance between two of ``points (n, 3)`` (their units), to a few
+    percent: the largest extent over 31 directions (the principal axes and a fixed
+    spread)."""
     centred = points - points.mean(axis=0)
     axes = np.linalg.eigh(centred.T @ centred)[1].T
     spread = np.random.default_rng(0).normal(size=(28, 3))
@@ -33,16 +34,19 @@ def diameter(points):
     return float(np.ptp(centred @ directions.T, axis=0).max())
 
 
-def radius_indices(low, high):
-    """Integers ``k`` with ``RADIUS_BASE ** k`` from ``low`` to ``high``."""
+def radius_indices(low: float, high: float) -> np.ndarray:
+    """``(k,)`` integers ``k``, ascending, with ``RADIUS_BASE ** k`` from ``low`` to
+    ``high`` (lengths)."""
     scale = np.log(RADIUS_BASE)
     return np.arange(int(np.ceil(np.log(low) / scale)), int(np.floor(np.log(high) / scale)) + 1)
 
 
-def signature(points, indices, seed=0):
+def signature(points: np.ndarray, indices: np.ndarray, seed: int = 0) -> dict:
     """``{k: (len(BINS) - 1,) distribution}`` of the surface variation of ``points
-    (n, 3)`` at each radius ``RADIUS_BASE ** k`` for ``k`` in ``indices``; a radius
-    whose neighbourhoods mostly hold fewer than ``MIN_NEIGHBOURS`` points is left out.
+    (n, 3)`` at each radius ``RADIUS_BASE ** k`` (the points' units) for ``k`` in
+    ``indices``, around at most ``QUERIES`` of the points drawn with ``seed``; a
+    radius whose neighbourhoods mostly hold fewer than ``MIN_NEIGHBOURS`` points is
+    left out.
 
     Each pair (query, point) within the largest radius falls in one shell between
     successive radii; the moments of the offsets from the query point (count, sum, sum
@@ -84,7 +88,7 @@ def signature(points, indices, seed=0):
 _UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
-def surface_variation(size, first, second):
+def surface_variation(size: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
     """Surface variation ``(m,)`` of neighbourhoods from their moments: ``size (m,)``
     points, ``first (m, 3)`` the sum of their offsets, ``second (m, 6)`` the sums of the
     offsets' products in the order of ``_UPPER``."""
@@ -98,7 +102,7 @@ def surface_variation(size, first, second):
     return np.clip(values[:, 0], 0.0, None) / np.maximum(values.sum(axis=1), TINY)
 
 
-def distance(scan, part):
+def distance(scan: dict, part: dict) -> float:
     """Mean over the radii of ``part``'s signature of the 1D earth mover's distance
     between the two distributions (in bins); 1 per radius the scan lacks."""
     total = 0.0

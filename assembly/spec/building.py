@@ -14,6 +14,7 @@ import numpy as np
 from assembly.core.errors import InputError
 from assembly.core.problem import Problem
 from assembly.spec.constraints import WORLD
+from assembly.spec.reading import Spec
 from energies.registry import ENERGIES
 
 _STACKED = ("point", "vector", "direction", "number", "angle", "count")
@@ -33,9 +34,9 @@ class Placement:
     stop: np.ndarray
     constraint_of: list
 
-    def residuals(self, residuals):
-        """``(C,)``: the largest instance residual of each constraint, from
-        ``problem.instance_residuals``."""
+    def residuals(self, residuals: list) -> np.ndarray:
+        """``(C,)``: the largest instance residual of each constraint (the term's units),
+        from ``problem.instance_residuals``: one ``(instances,)`` array per binding."""
         out = np.zeros(len(self.binding))
         for k, values in enumerate(residuals):
             owners = self.constraint_of[k]
@@ -77,8 +78,9 @@ def _samples(spec):
     return drawn
 
 
-def build_problem(spec):
-    """The ``Problem`` of a spec and the ``Placement`` of its constraints."""
+def build_problem(spec: Spec) -> tuple[Problem, Placement]:
+    """The ``Problem`` of a spec and the ``Placement`` of its constraints; an
+    ``InputError`` where a constraint's start cannot be made."""
     problem = Problem(spec.parts, world_from_part=spec.world_from_part)
     drawn = _samples(spec)
     count = len(spec.constraints)

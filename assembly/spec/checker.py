@@ -4,7 +4,9 @@ import difflib
 import math
 import re
 import tomllib
+from collections.abc import Iterable, Set
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 import rtoml
@@ -14,26 +16,47 @@ from assembly.core.limits import MAX_MAGNITUDE, MAX_NESTING, MAX_SPEC_BYTES, fil
 from energies.tolerances import MIN_DIRECTION_LENGTH
 
 
-def suggestion(word, choices):
+def suggestion(word: object, choices: Iterable[str]) -> str:
+    """The hint ``"; did you mean '...'?"`` for the one of ``choices`` closest to
+    ``word``, or ``""`` where none is close."""
     close = difflib.get_close_matches(str(word), list(choices), n=1)
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
-def show(value):
+def show(value: object) -> str:
+    """A value as an error line shows it: its ``repr``, cut short past 40 characters."""
     text = repr(value)
     return text if len(text) < 40 else text[:37] + "..."
 
 
 class Checker:
-    """Type checks that name the file and the place."""
+    """Type checks that name the file and the place.
 
-    def __init__(self, path):
+    Each check returns the value it checked, or raises ``InputError`` naming ``path``,
+    the key path ``where`` in the file (``"parts.bend.position"``) and what is wrong.
+
+    Parameters
+    ----------
+    path : the file that the values come from
+    """
+
+    def __init__(self, path: str | Path) -> None:
         self.path = path
 
-    def fail(self, where, what):
+    def fail(self, where: str, what: str) -> NoReturn:
+        """Raise the ``InputError`` of this file at ``where``."""
         raise InputError(self.path, where, what)
 
-    def number(self, value, where, positive=False, integer=False, limit=MAX_MAGNITUDE):
+    def number(
+        self,
+        value: object,
+        where: str,
+        positive: bool = False,
+        integer: bool = False,
+        limit: float = MAX_MAGNITUDE,
+    ) -> int | float:
+        """A finite number (not a boolean) of at most ``limit`` in size; where asked, a
+        whole one, a positive one."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(where, f"expected a number, got {show(value)}")
         if not math.isfinite(value):
@@ -46,7 +69,11 @@ class Checker:
             self.fail(where, f"expected a positive number, got {value}")
         return value
 
-    def vector(self, value, where, nonzero=False, limit=MAX_MAGNITUDE):
+    def vector(
+        self, value: object, where: str, nonzero: bool = False, limit: float = MAX_MAGNITUDE
+    ) -> np.ndarray:
+        """``(3,) float`` of a list of 3 numbers, each at most ``limit`` in size; where
+        ``nonzero``, at least ``MIN_DIRECTION_LENGTH`` long (a direction)."""
         if not isinstance(value, list) or len(value) != 3:
             self.fail(where, f"expected a list of 3 numbers, got {show(value)}")
         out = np.array(
@@ -57,17 +84,21 @@ class Checker:
             self.fail(where, "a direction must not have zero length")
         return out
 
-    def boolean(self, value, where):
+    def boolean(self, value: object, where: str) -> bool:
+        """``true`` or ``false``."""
         if not isinstance(value, bool):
             self.fail(where, f"expected true or false, got {show(value)}")
         return value
 
-    def table(self, value, where):
+    def table(self, value: object, where: str) -> dict:
+        """A table (a dict)."""
         if not isinstance(value, dict):
             self.fail(where, f"expected a table, got {show(value)}")
         return value
 
-    def keys(self, table, allowed, where):
+    def keys(self, table: dict, allowed: Set[str], where: str) -> None:
+        """Refuse the first key of ``table`` that is not ``allowed``, with the nearest
+        allowed one as a hint."""
         if not table.keys() - allowed:
             return
         for key in (k for k in table if k not in allowed):
@@ -78,7 +109,7 @@ class Checker:
             )
 
 
-def nesting(value, depth=0):
+def nesting(value: object, depth: int = 0) -> int:
     """The depth of arrays and tables within each other in a parsed document, up to
     ``MAX_NESTING + 1``."""
     if depth > MAX_NESTING or not isinstance(value, (list, dict)):
@@ -87,7 +118,7 @@ def nesting(value, depth=0):
     return max((nesting(item, depth + 1) for item in items), default=depth + 1)
 
 
-def read_toml(path):
+def read_toml(path: str | Path) -> dict:
     """The TOML document of a file; a InputError with its line when it does not parse.
 
     rtoml (compiled) reads it, ten times faster than ``tomllib`` on large specs; a file

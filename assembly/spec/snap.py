@@ -3,12 +3,17 @@
 import numpy as np
 from scipy.spatial import cKDTree
 
+from assembly.spec.reading import Spec
+
 OPPOSED_WITHIN_DEG = 30.0
 TWIST_STEP_DEG = 90.0
 
 
-def snap_mates(spec, distance, twist_step=TWIST_STEP_DEG):
-    """Mates for port pairs within ``distance`` whose axes are within 30 degrees of opposed.
+def snap_mates(
+    spec: Spec, distance: float, twist_step: float = TWIST_STEP_DEG
+) -> list[tuple[dict, str]]:
+    """Mates for port pairs within ``distance`` (world units, at the start poses) whose
+    axes are within ``OPPOSED_WITHIN_DEG`` of opposed.
 
     Ports already used by a listed mate are left out; each port takes at most one
     partner, the nearest pairs first. Where both ports have an ``up``, the mate takes
@@ -52,7 +57,7 @@ def snap_mates(spec, distance, twist_step=TWIST_STEP_DEG):
     return mates
 
 
-def nearest_twist(axis_a, up_a, up_b, step):
+def nearest_twist(axis_a: np.ndarray, up_a: np.ndarray, up_b: np.ndarray, step: float) -> float:
     """The multiple of ``step`` degrees nearest to the twist of ``up_b (3,)`` from ``up_a
     (3,)`` about ``axis_a (3,)``, all in one frame (the ``mate`` term's convention:
     ``up_b = cos t up_a + sin t axis_a x up_a``), in ``(-180, 180]``."""
@@ -62,12 +67,12 @@ def nearest_twist(axis_a, up_a, up_b, step):
     return 180.0 if twist == -180.0 else twist + 0.0
 
 
-def mated_ports(spec):
+def mated_ports(spec: Spec) -> set[str]:
     """``{"part.port"}`` of the ports that the spec's mates use."""
     return {c.keys[side] for c in spec.constraints if c.type == "mate" for side in ("a", "b")}
 
 
-def unmatched_ports(spec):
+def unmatched_ports(spec: Spec) -> list[str]:
     """``part.port`` of every port that no mate uses, in spec order."""
     used = mated_ports(spec)
     return [
