@@ -33,12 +33,12 @@ import trimesh
 from assembly.fitting.measures import INLIER_DISTANCE, inlier_share, pose_error, trimmed_rms
 from assembly.fitting.polish import DEFAULT_LOSS
 from assembly.fitting.refinement import REFINE_ITERATIONS, refine
+from assembly.fitting.screening import Screened
 from assembly.fitting.search import (
     LOOK_AROUND,
     LOOK_AROUND_PASSES,
     RIVALS,
     SEARCH,
-    Screened,
     SearchStart,
     begin,
     equally_good,
@@ -49,7 +49,7 @@ from energies.implicit import MeshImplicit, PointsImplicit
 from energies.losses import LOSSES
 from energies.tolerances import EQUALLY_GOOD_SLACK, ROBUST_SCALE_FLOOR
 
-# importable from here as before: the search's and refinement's budgets, and pose_error
+# the fit, and for its callers the budgets of its search and refinement and pose_error
 __all__ = [
     "DEFAULT_SAMPLES",
     "LOOK_AROUND",

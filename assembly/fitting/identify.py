@@ -11,7 +11,7 @@ it). A cheap first pass prunes it before any fit:
   (``assembly.fitting.signature``: the distribution of local surface variation at radii in
   absolute units) is nearest to the scan's are screened.
 
-A screen is the first rounds of a fit's search (``assembly.fitting.search.screen``: every
+A screen is the first rounds of a fit's search (``assembly.fitting.screening.screen``: every
 candidate rotation, on 81 and then 100 scan points); it gives the share of those
 points on the part (``inliers``) and the part's ``coverage`` at its best pose (the
 share of the part's surface samples within twice the inlier distance of a scan point).
@@ -177,7 +177,7 @@ def identify(
     """
     from assembly.core.part import implicit_of
     from assembly.fitting.fit import fit
-    from assembly.fitting.search import screen
+    from assembly.fitting.screening import screen
 
     began = time.perf_counter()
     points = scan

@@ -5,24 +5,20 @@ best 12 distinct poses on 100, the best 6 of those on 300 and the best 3 on 1,00
 round by a Levenberg-Marquardt vectorized over poses (``polish_many``). Where distinct
 poses tie nearly, the search turns each of the best three by 12 degrees in 12
 directions and halves again, while that finds better poses; the lowest trimmed RMS
-wins. ``screen`` is the search's cheap beginning, from which a fit can go on. All of it
-works in the fit's ``Normalized`` frame.
+wins. All of it works in the fit's ``Normalized`` frame.
 """
 
 import time
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 import trimesh
 
 from assembly.fitting.candidates import TARGET_SAMPLES, candidate_poses, surface_samples
-from assembly.fitting.measures import INLIER_DISTANCE, inlier_share, trimmed_rms
+from assembly.fitting.measures import trimmed_rms
 from assembly.fitting.normalized import Normalized
-from assembly.fitting.polish import DEFAULT_LOSS, SideImplicit, polish_many
-from energies.implicit import MeshImplicit
+from assembly.fitting.polish import SideImplicit, polish_many
 from energies.rotations import exp
-from energies.tolerances import ROBUST_SCALE_FLOOR
 
 # successive halving of the candidates: (poses kept (None: all), samples, iterations) per round
 SEARCH = ((None, 81, 3), (12, 100, 8), (6, 300, 8), (3, 1000, 5))
@@ -36,7 +32,6 @@ RIVALS = 3
 DISTINCT_DEG = 5.0
 SAME_DEG = 0.5  # polished poses closer than this are one: a round keeps only the best
 EQUALLY_GOOD = 1.25  # rms ratio within which two distinct poses count as equally good
-SCREEN_ROUNDS = 2  # of ``SEARCH``, done by ``screen``
 
 
 class Searched(NamedTuple):
@@ -87,7 +82,7 @@ def search(
     ``Searched``, in the frame of ``poses``
     """
     problem = (implicit, points, loss, trim, floor, deadline)
-    poses, rms, full_rms, paths, iterations = _halve(*problem, poses, [[p] for p in poses], rounds)
+    poses, rms, full_rms, paths, iterations = halve(*problem, poses, [[p] for p in poses], rounds)
     for _ in range(LOOK_AROUND_PASSES):
         if deadline is not None and time.perf_counter() >= deadline:
             break
@@ -97,7 +92,7 @@ def search(
         starts = np.concatenate([_around(poses[k], points[: SEARCH[-1][1]]) for k in rivals])
         origins = np.repeat(rivals, len(starts) // len(rivals))
         start_paths = [paths[k] + [start] for k, start in zip(origins, starts, strict=True)]
-        found, found_rms, found_full_rms, found_paths, used = _halve(
+        found, found_rms, found_full_rms, found_paths, used = halve(
             *problem, starts, start_paths, LOOK_AROUND
         )
         best = rms.min()
@@ -113,13 +108,24 @@ def search(
     )
 
 
-def _halve(implicit, points, loss, trim, floor, deadline, poses, paths, rounds):
+def halve(
+    implicit: SideImplicit,
+    points: np.ndarray,
+    loss: str | None,
+    trim: float,
+    floor: float,
+    deadline: float | None,
+    poses: np.ndarray,
+    paths: list,
+    rounds: tuple,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list, int]:
     """Rounds of ``(kept, samples, iterations)`` of successive halving from ``poses (K, 4, 4)``.
 
-    ``paths`` holds, for each pose, the list of ``(4, 4)`` poses that led to it.
+    ``implicit``, ``points``, the weighting and ``deadline`` are as ``search`` takes
+    them; ``paths`` holds, for each pose, the list of ``(4, 4)`` poses that led to it.
     Returns ``(poses (k, 4, 4), trimmed rms (k,), rms (k,), paths, iterations)`` of the
-    last round, in no particular order; distances are in target units, over the
-    samples of the last round.
+    last round, in no particular order; distances are in the units of ``implicit``,
+    over the samples of the last round.
     """
     rms = np.zeros(len(poses))
     iterations = 0
@@ -224,83 +230,3 @@ def begin(given: np.ndarray, target: trimesh.Trimesh | np.ndarray, seed: int) ->
     target_points = frame.target(surface_samples(target, TARGET_SAMPLES, seed + 2))
     poses = candidate_poses(frame.part(given), target_points, points, seed)
     return SearchStart(frame, points, poses, SEARCH, 0, len(poses))
-
-
-@dataclass
-class Screened:
-    """The first ``SCREEN_ROUNDS`` of a fit's search: ``poses (k, 4, 4)`` best first and
-    ``points (m, 3)`` in the order the fit uses them, both in the fit's ``frame``
-    (``Normalized``); ``inliers``, the share of the last round's samples within
-    ``inlier_distance`` of the target at the best pose, and the pose iterations done."""
-
-    poses: np.ndarray
-    points: np.ndarray
-    frame: Normalized
-    inliers: float
-    inlier_distance: float
-    iterations: int
-    candidates: int
-
-    def start(self) -> SearchStart:
-        """The rest of the search, from the screened poses."""
-        return SearchStart(
-            self.frame,
-            self.points,
-            self.poses,
-            SEARCH[SCREEN_ROUNDS:],
-            self.iterations,
-            self.candidates,
-        )
-
-
-def screen(
-    points: np.ndarray,
-    target_mesh: trimesh.Trimesh,
-    implicit: MeshImplicit,
-    seed: int = 0,
-    inlier_distance: float | None = None,
-) -> Screened:
-    """The cheap first part of ``fit(points, target_mesh)``: the candidate poses and the
-    first ``SCREEN_ROUNDS`` rounds of the search, with its default loss, so that many
-    targets can be compared on a few samples before the best are fitted on
-    (``fit(..., screened=...)`` goes on from there, as a fit would have).
-
-    Parameters
-    ----------
-    points : (n, 3) float, the part's samples (a scan), part frame
-    target_mesh : the target, target frame
-    implicit : the target's ``MeshImplicit``
-    seed : as the fit's
-    inlier_distance : a sample within this distance (target units) of the target is an
-        inlier; default ``INLIER_DISTANCE`` of the target's bounding box diagonal
-    """
-    started = begin(np.asarray(points, dtype=float), target_mesh, seed)
-    frame, points = started.frame, started.points
-    if inlier_distance is None:
-        inlier_distance = INLIER_DISTANCE * frame.size
-    implicit = frame.implicit(implicit)
-    poses, rms, _, _, iterations = _halve(
-        implicit,
-        points,
-        DEFAULT_LOSS,
-        0.0,
-        ROBUST_SCALE_FLOOR,
-        None,
-        started.poses,
-        [[p] for p in started.poses],
-        SEARCH[:SCREEN_ROUNDS],
-    )
-    order = np.argsort(rms, kind="stable")
-    best, count = poses[order[0]], SEARCH[SCREEN_ROUNDS - 1][1]
-    distances = (
-        frame.size * implicit.side_implicit(points[:count] @ best[:3, :3].T + best[:3, 3])[0]
-    )
-    return Screened(
-        poses[order],
-        points,
-        frame,
-        inlier_share(distances, inlier_distance),
-        float(inlier_distance),
-        iterations,
-        started.candidates,
-    )

@@ -9,7 +9,8 @@ from assembly.fitting.fit import fit
 from assembly.fitting.measures import pose_error
 from assembly.fitting.polish import polish_many
 from assembly.fitting.refinement import coherent
-from assembly.fitting.search import LOOK_AROUND_DEG, _around, _distinct, screen
+from assembly.fitting.screening import screen
+from assembly.fitting.search import LOOK_AROUND_DEG, _around, _distinct
 from energies.implicit import MeshImplicit
 from energies.rotations import exp, log, matrix_from_pose
 from tests.helpers import MESHES, REAL, assemble
