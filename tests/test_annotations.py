@@ -21,6 +21,8 @@ CHECKED = (
     "assembly.io",
     "assembly.pipeline",
     "assembly.cli",
+    "assembly.fitting",
+    "assembly.spec",
 )  # packages (and their subpackages) held to SHARE
 SHARE = 0.9
 

@@ -168,7 +168,7 @@ def fit_files(
         f"{result.iterations} iterations, {result.seconds:.2f} s{note}"
         + (f"; {report['message']}" if "message" in report else "")
     ]
-    summary = Summary("fit", report["status"], report, lines)
+    summary = Summary("fit", Status(result.status), report, lines)
     if output is not None:
         files = {
             "poses.json": poses_json([stem], [result.world_from_part]),

@@ -42,7 +42,7 @@ def identify_scan(
     checked_samples(scan_path, samples, points)
     library = library_of(library_path)
     report = identify(
-        points if points is not None else scan,
+        scan.points if isinstance(scan, Cloud) else scan,
         library,
         k,
         samples,

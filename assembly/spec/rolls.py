@@ -6,9 +6,7 @@ from assembly.core.analysis import PartFreedom
 from assembly.core.problem import Problem
 from assembly.core.state import State
 from assembly.spec.reading import Spec
-
-PARALLEL_COSINE = 0.999  # a freedom's axis within 2.6 degrees of a mate's axis is along it
-ON_AXIS = 1e-3  # of the part's size: a freedom's axis this near a mate's origin runs through it
+from energies.tolerances import ROLL_ON_AXIS, ROLL_PARALLEL_COSINE
 
 
 def free_rolls(spec: Spec, problem: Problem, state: State, moving: list[PartFreedom]) -> list[str]:
@@ -33,7 +31,10 @@ def free_rolls(spec: Spec, problem: Problem, state: State, moving: list[PartFree
         for turn in turns:
             offset = origin - turn.point
             off_axis = np.linalg.norm(offset - (offset @ turn.axis) * turn.axis)
-            if abs(axis @ turn.axis) > PARALLEL_COSINE and off_axis <= ON_AXIS * part.size:
+            if (
+                abs(axis @ turn.axis) > ROLL_PARALLEL_COSINE
+                and off_axis <= ROLL_ON_AXIS * part.size
+            ):
                 out.append(f"{constraint.keys['a']}-{constraint.keys['b']}")
                 break
     return out

@@ -38,6 +38,8 @@ CHECKED = (
     "assembly/io",
     "assembly/pipeline",
     "assembly/cli",
+    "assembly/fitting",
+    "assembly/spec",
 )  # folders whose modules write no tolerance of their own
 TABLE = "energies/tolerances.py"
 SMALLEST_PLAIN = 1e-2  # e-notation literals below this are tolerances unless listed below
