@@ -10,10 +10,9 @@ import numpy as np
 from assembly.core.analysis import diagnose
 from assembly.core.elimination import NotFactored
 from assembly.core.status import Status
+from assembly.pipeline.prepare import Prepared, prepare
 from assembly.pipeline.progress import SILENT, Progress, stage
-from assembly.pipeline.run import Prepared, prepare
-from assembly.pipeline.run_report import constraint_label
-from assembly.pipeline.run_summary import feature_lines, sliding_line
+from assembly.pipeline.run_summary import constraint_label, feature_lines, sliding_line
 from assembly.pipeline.summary import Summary, plural
 
 

@@ -20,8 +20,9 @@ from assembly.io.reports import report_json
 from assembly.pipeline import pictures
 from assembly.pipeline.options import checked_positive, checked_seconds
 from assembly.pipeline.outputs import written
+from assembly.pipeline.prepare import prepare
 from assembly.pipeline.progress import SILENT, Progress, stage, steps
-from assembly.pipeline.run import prepare, solve
+from assembly.pipeline.run import solve
 from assembly.pipeline.summary import LISTED, Summary, plural
 
 GIF_FRAMES_PER_FLIGHT = 6

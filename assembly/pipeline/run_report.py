@@ -5,11 +5,12 @@ from typing import cast
 
 import numpy as np
 
-from assembly.core.analysis import Finding, diagnose
+from assembly.core.analysis import diagnose
 from assembly.core.elimination import NotFactored, unconnected
 from assembly.core.problem import Problem
 from assembly.core.state import State
 from assembly.core.status import Status
+from assembly.pipeline.run_summary import constraint_label
 from assembly.piping.cutlist import bill_of_materials
 from assembly.piping.rounding import Rounding
 from assembly.solvers.result import SolveResult, Termination
@@ -84,13 +85,6 @@ def freedoms(
         "redundant": list(names),
         "redundancy_complete": diagnosis.redundancy_complete,
     }
-
-
-def constraint_label(spec: Spec, placement: Placement, finding: Finding) -> str:
-    """``constraints[i] type`` of the constraint a diagnostic finding is about."""
-    instance = placement.constraint_of[finding.binding][finding.instance]
-    constraint = spec.constraints[instance]
-    return f"{constraint.where} {constraint.type}"
 
 
 def run_report(

@@ -1,6 +1,8 @@
 """The summary lines of ``run`` and ``check``, and the pictures' labels, from a report."""
 
+from assembly.core.analysis import Finding
 from assembly.pipeline.summary import LISTED, listed, plural
+from assembly.spec.building import Placement
 from assembly.spec.reading import Spec
 
 SIDES = ("a", "b", "point", "surface", "part", "target")
@@ -133,3 +135,10 @@ def feature_lines(spec: Spec) -> list[str]:
         ]
         lines.append(f"  {who}: " + "; ".join(kinds))
     return lines
+
+
+def constraint_label(spec: Spec, placement: Placement, finding: Finding) -> str:
+    """``constraints[i] type`` of the constraint a diagnostic finding is about."""
+    instance = placement.constraint_of[finding.binding][finding.instance]
+    constraint = spec.constraints[instance]
+    return f"{constraint.where} {constraint.type}"
