@@ -224,11 +224,14 @@ def difference(page, command, status, shown):
     )
 
 
-@pytest.mark.parametrize("page", PAGES, ids=lambda page: str(page.relative_to(ROOT)))
+def shown_pages():
+    """The pages with console blocks (the others show no command to run)."""
+    return [page for page in PAGES if page_commands(page.read_text(encoding="utf-8"))]
+
+
+@pytest.mark.parametrize("page", shown_pages(), ids=lambda page: str(page.relative_to(ROOT)))
 def test_a_page_prints_what_it_shows(page, tmp_path):
     commands = page_commands(page.read_text(encoding="utf-8"))
-    if not commands:
-        pytest.skip("no console blocks")
     folder, bin_folder = commands_folder(tmp_path)
     env = environment(bin_folder)
     for command in commands:
@@ -336,3 +339,8 @@ def test_a_command_that_prints_otherwise_fails_its_page(tmp_path):
     assert not matches(["one", "3", "two"], shown)
     status, shown = run(Command("ls meshes/demo.toml; exit 2", [], 1), folder, env)
     assert status == 2 and shown == ["meshes/demo.toml"]
+
+
+def test_the_readme_and_the_command_pages_show_commands():
+    shown = {page.relative_to(ROOT).as_posix() for page in shown_pages()}
+    assert {"README.md", "docs/commands.md", "docs/getting-started.md"} <= shown
