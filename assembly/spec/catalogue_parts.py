@@ -63,6 +63,9 @@ class CatalogueParts:
         if kind == "pipe" and "length" not in table:
             check.fail(where, "a pipe needs length = <mm>")
         field_fit = check.boolean(table.get("field_fit", False), f"{where}.field_fit")
+        for key in ("size", "schedule"):
+            if key in table and not isinstance(_designation(table[key]), str):
+                check.fail(f"{where}.{key}", f'expected text such as "2", got {show(table[key])}')
         arguments = {
             "kind": kind,
             "size": _designation(table["size"]),

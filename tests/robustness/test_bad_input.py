@@ -11,6 +11,14 @@ def replace(old, new, count=1):
 
 
 CASES = {
+    "a list as a pipe's size": (
+        replace('mesh = "{short}"', 'kind = "pipe"\nsize = ["2"]\nlength = 100.0'),
+        "parts.spool.size: expected text such as \"2\", got ['2']",
+    ),
+    "a list as a pipe's schedule": (
+        replace('mesh = "{short}"', 'kind = "pipe"\nsize = "2"\nschedule = [40]\nlength = 9.0'),
+        "parts.spool.schedule: expected text such as",
+    ),
     "missing mesh": (
         replace('mesh = "{elbow}"', 'mesh = "nowhere/elbow.stl"'),
         "parts.bend.mesh: file not found: nowhere/elbow.stl",
