@@ -25,6 +25,7 @@ symmetric part) the result says so and lists them.
 """
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -104,6 +105,7 @@ def fit(
     screened: Screened | None = None,
     max_seconds: float | None = None,
     deadline: float | None = None,
+    on_stage: Callable[[str], None] | None = None,
 ) -> FitResult:
     """Fit ``part_mesh`` onto ``target_mesh``; see the module docstring.
 
@@ -130,6 +132,8 @@ def fit(
     screened : the ``screen`` of these points onto this target (with this ``seed`` and
         the default ``loss`` and ``trim``), whose rounds the search then skips; its
         path starts at the screened poses
+    on_stage : where given, told each stage (a line) as it ends: the search, the
+        refinement, a retry
     max_seconds : past this time (or the ``time.perf_counter`` ``deadline``) the search
         and the refinement stop where they are and no retry begins; the result has
         ``time_limited`` set where that cut its work short, and is then
@@ -155,7 +159,15 @@ def fit(
     if not inlier_distance > 0:
         raise ValueError(f"inlier_distance is a positive length, got {inlier_distance}")
     inputs = _Inputs(
-        target_mesh, method, loss, trim, implicit, float(inlier_distance), min_inliers, deadline
+        target_mesh,
+        method,
+        loss,
+        trim,
+        implicit,
+        float(inlier_distance),
+        min_inliers,
+        deadline,
+        on_stage or _untold,
     )
     attempts = []
     while True:
@@ -164,6 +176,7 @@ def fit(
         again = result.status == "poor_fit" and len(attempts) <= retries
         if not again or past:
             break
+        inputs.tell(f"a poor fit ({result.inliers:.0%} inliers): searching again")
         start = _begin(part_mesh, target_mesh, samples, seed + len(attempts))
     return replace(
         max(attempts, key=lambda attempt: attempt.inliers),  # the first of the most
@@ -171,6 +184,10 @@ def fit(
         seconds=time.perf_counter() - began,
         time_limited=result.time_limited or (again and past),  # no retry begun
     )
+
+
+def _untold(line: str) -> None:
+    """Where no one asks for a fit's stages."""
 
 
 def _check_options(target_mesh, method, loss, trim, min_inliers):
@@ -207,6 +224,7 @@ class _Inputs:
     inlier_distance: float
     min_inliers: float
     deadline: float | None
+    tell: Callable[[str], None]
 
     def attempt(self, start: SearchStart) -> tuple[FitResult, bool]:
         """One search and refinement from ``start``: its result, as if no retry
@@ -224,6 +242,7 @@ class _Inputs:
             start.rounds,
             self.deadline,
         )
+        self.tell(f"searched {len(start.poses)} starting poses")
         refined = refine(
             implicit,
             points,
@@ -236,6 +255,7 @@ class _Inputs:
             ROBUST_SCALE_FLOOR,
             self.deadline,
         )
+        self.tell(f"refined on {len(points)} samples")
         distances = frame.size * refined.distances
         inliers = inlier_share(distances, self.inlier_distance)
         past = self.deadline is not None and time.perf_counter() >= self.deadline

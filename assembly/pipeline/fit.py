@@ -16,7 +16,7 @@ from assembly.fitting.scans import Cloud, load_surface
 from assembly.io.reports import poses_json, report_json
 from assembly.pipeline.options import checked_samples, checked_seconds
 from assembly.pipeline.outputs import written
-from assembly.pipeline.progress import SILENT, Progress, frames
+from assembly.pipeline.progress import SILENT, Progress, frames, steps
 from assembly.pipeline.summary import Summary
 from assembly.solvers import get_solver, time_limit
 from assembly.spec.checker import read_toml
@@ -124,6 +124,7 @@ def fit_files(
             inlier_distance=inlier_distance,
             min_inliers=shares,
             max_seconds=seconds,
+            on_stage=steps(progress),
         )
     except ValueError as error:
         raise InputError(part_path, "fit", str(error)) from None

@@ -272,3 +272,11 @@ def test_a_part_a_billion_diagonals_out_keeps_its_shape(tmp_path):
     assert report["inliers"] == 1.0 and report["status"] != "poor_fit", out + err
     # within the precision its coordinates keep out there (1.2e-7 of the diagonal)
     assert report["rms"] <= 1e-5 * diagonal
+
+
+def test_a_fit_tells_its_stages_as_they_end():
+    mesh = trimesh.load(MESHES / "elbow_90.stl", force="mesh")
+    told = []
+    fit(mesh, mesh, samples=500, on_stage=told.append)
+    assert told[0].startswith("searched ") and told[0].endswith(" starting poses")
+    assert told[-1] == "refined on 500 samples"
