@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import trimesh
 
+from assembly.core.status import Status
 from assembly.fitting.measures import INLIER_DISTANCE, inlier_share, pose_error, trimmed_rms
 from assembly.fitting.polish import DEFAULT_LOSS
 from assembly.fitting.refinement import REFINE_ITERATIONS, refine
@@ -80,7 +81,7 @@ class FitResult:
     iterations: int  # pose iterations done: of every candidate searched, and the refinement
     seconds: float
     samples: int
-    status: str  # "converged", "not_converged" or "poor_fit" (see ``fit``)
+    status: Status  # converged, not_converged or poor_fit (see ``fit``)
     inliers: float  # share of the samples within ``inlier_distance`` of the target
     inlier_distance: float
     ambiguous: bool = False
@@ -173,7 +174,7 @@ def fit(
     while True:
         result, past = inputs.attempt(start)
         attempts.append(result)
-        again = result.status == "poor_fit" and len(attempts) <= retries
+        again = result.status is Status.POOR_FIT and len(attempts) <= retries
         if not again or past:
             break
         inputs.tell(f"a poor fit ({result.inliers:.0%} inliers): searching again")
@@ -260,9 +261,9 @@ class _Inputs:
         inliers = inlier_share(distances, self.inlier_distance)
         past = self.deadline is not None and time.perf_counter() >= self.deadline
         if inliers < self.min_inliers:
-            status = "poor_fit"
+            status = Status.POOR_FIT
         else:
-            status = "converged" if refined.converged else "not_converged"
+            status = Status.CONVERGED if refined.converged else Status.NOT_CONVERGED
         alternatives = [
             (frame.world(pose), frame.size * value)
             for pose, value in equally_good(searched.candidates, EQUALLY_GOOD_SLACK)

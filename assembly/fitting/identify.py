@@ -37,6 +37,7 @@ import trimesh
 from assembly.core.errors import InputError, shown_path
 from assembly.core.limits import file_problem
 from assembly.core.part import derived, load_mesh
+from assembly.core.status import Status
 from assembly.fitting.signature import HIGH, LOW, diameter, distance, radius_indices, signature
 from assembly.spec.checker import Checker, read_toml
 
@@ -232,11 +233,11 @@ def identify(
         )
         tell(f"fitted {results[-1]['part']}")
     results, alike = ranked(results)
-    status = "unknown"
+    status = Status.UNKNOWN
     if results and results[0]["inliers"] >= min_inliers:
-        status = "identified"
+        status = Status.IDENTIFIED
         if len(alike) > 1 and alike[0]["coverage"] - alike[1]["coverage"] <= MARGIN_COVERAGE:
-            status = "ambiguous"
+            status = Status.AMBIGUOUS
     return {
         "command": "identify",
         "status": status,

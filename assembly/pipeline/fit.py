@@ -10,7 +10,7 @@ import trimesh
 
 from assembly.core.errors import InputError
 from assembly.core.limits import file_problem
-from assembly.core.status import Status, time_limit_message
+from assembly.core.status import time_limit_message
 from assembly.fitting.fit import MIN_INLIERS, FitResult, fit
 from assembly.fitting.scans import Cloud, load_surface
 from assembly.io.reports import poses_json, report_json
@@ -131,7 +131,7 @@ def fit_files(
     stem = Path(part_path).stem
     report = {
         "command": "fit",
-        "status": Status(result.status),
+        "status": result.status,
         "part": str(part_path),
         "target": str(target_path),
         "files": {
@@ -169,7 +169,7 @@ def fit_files(
         f"{result.iterations} iterations, {result.seconds:.2f} s{note}"
         + (f"; {report['message']}" if "message" in report else "")
     ]
-    summary = Summary("fit", Status(result.status), report, lines)
+    summary = Summary("fit", result.status, report, lines)
     if output is not None:
         files = {
             "poses.json": poses_json([stem], [result.world_from_part]),

@@ -4,7 +4,6 @@ from argparse import Namespace
 from dataclasses import dataclass
 from pathlib import Path
 
-from assembly.core.status import Status
 from assembly.fitting.identify import identify, library_of
 from assembly.fitting.scans import Cloud
 from assembly.io.reports import report_json
@@ -53,7 +52,6 @@ def identify_scan(
         "scan": str(Path(scan_path).resolve()),
         "candidates": {name: str(Path(path).resolve()) for name, path in library},
     }
-    report["status"] = Status(report["status"])
     best = report["candidates"][0] if report["candidates"] else None
     lines = [
         f"identify {scan_path}: {report['status']}"

@@ -146,7 +146,6 @@ def fly_in(
         )
     report = motion_report(motion, time.perf_counter() - began)
     report["name"] = assembled.name
-    report["status"] = Status(report["status"])
     converged = report["status"] is Status.CONVERGED
     if seconds is not None and not converged and time.perf_counter() >= began + seconds:
         report["message"] = time_limit_message(seconds)  # a flight's path stopped short

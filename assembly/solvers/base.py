@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from assembly.core.state import Constraints
+from assembly.core.status import time_limit_message
 from assembly.solvers.escape import escape
 from assembly.solvers.protocols import ConstrainedProblem, Options, Problem, Solver, State
 from assembly.solvers.result import Iteration, SolveResult, Termination
@@ -200,7 +201,7 @@ LEAVABLE = (Termination.STATIONARY, Termination.SMALL_STEP)
 
 def past_time_limit(options: Options) -> tuple[Termination, str]:
     """The stop of a run that reached ``max_seconds``."""
-    return Termination.TIME_LIMIT, f"stopped at the time limit of {options['max_seconds']:g} s"
+    return Termination.TIME_LIMIT, time_limit_message(options["max_seconds"])
 
 
 def run(solver: Solver, problem: Problem, state: State = None, **options: Any) -> SolveResult:

@@ -6,6 +6,8 @@ from typing import Any
 
 import numpy as np
 
+from assembly.core.status import Status
+
 
 class Termination(enum.Enum):
     """Why a run ended."""
@@ -65,13 +67,13 @@ class SolveResult:
         return self.termination.success
 
     @property
-    def status(self) -> str:
+    def status(self) -> Status:
         """``converged``, ``conflicting`` or ``not_converged``, as report files say it."""
         if self.termination is Termination.CONVERGED:
-            return "converged"
+            return Status.CONVERGED
         if self.termination is Termination.STATIONARY:
-            return "conflicting"
-        return "not_converged"
+            return Status.CONFLICTING
+        return Status.NOT_CONVERGED
 
     def brief_report(self) -> str:
         """One line: the method, how it ended, its counts and energies, and the message."""

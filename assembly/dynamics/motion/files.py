@@ -13,6 +13,7 @@ import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
 from assembly.core.part import Part
+from assembly.core.status import Status
 from assembly.dynamics.motion.plan import Motion
 from assembly.io.gltf import glb_bytes
 
@@ -84,8 +85,10 @@ def motion_report(motion: Motion, seconds: float) -> dict[str, Any]:
                 "length": body.length,
             }
         )
-    failed = [f for f in motion.flights if f.status != "converged"]
-    status = "stuck" if motion.stuck else ("converged" if not failed else failed[0].status)
+    failed = [f for f in motion.flights if f.status is not Status.CONVERGED]
+    status = failed[0].status if failed else Status.CONVERGED
+    if motion.stuck:
+        status = Status.STUCK
     return {
         "command": "motion",
         "status": status,

@@ -23,6 +23,7 @@ import trimesh
 from scipy.spatial.transform import Rotation, Slerp
 
 from assembly.core.part import Part
+from assembly.core.status import Status
 from assembly.dynamics.motion.body import Body, body_of
 from assembly.dynamics.motion.order import disassembly
 from assembly.dynamics.motion.path import Path, PathProblem, Solved, eased, solve_path
@@ -47,7 +48,7 @@ class Flight:
     clearance: float
     straight_clearance: float
     seconds: float
-    status: str
+    status: Status
 
 
 @dataclass
@@ -178,9 +179,9 @@ def plan(
         solved = solve_path(problem, first, deadline=deadline)
         clearance = smallest_clearance(body, obstacles, *fine_poses(solved.path), floor)
         straight_clearance = smallest_clearance(body, obstacles, *fine_poses(straight), floor)
-        status = "converged" if solved.converged else "not_converged"
+        status = Status.CONVERGED if solved.converged else Status.NOT_CONVERGED
         if clearance < margin - tolerance:
-            status = "collides"
+            status = Status.COLLIDES
         flights.append(
             Flight(
                 part.name,
