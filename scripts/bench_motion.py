@@ -34,7 +34,7 @@ from scipy.spatial.transform import Rotation
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tests.assembly.dynamics.motion.test_motion_cli import key_spec, peg_spec  # noqa: E402
+from tests.cli.test_motion import key_spec, peg_spec  # noqa: E402
 
 from assembly.dynamics.motion.path import PathProblem, solve_path  # noqa: E402
 from assembly.dynamics.motion.plan import fine_poses, plan, smallest_clearance, union_implicit  # noqa: E402
