@@ -34,12 +34,11 @@ from scipy.spatial.transform import Rotation
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tests.cli.test_motion import key_spec, peg_spec  # noqa: E402
-
 from assembly.dynamics.motion.path import PathProblem, solve_path  # noqa: E402
 from assembly.dynamics.motion.plan import fine_poses, plan, smallest_clearance, union_implicit  # noqa: E402
 from assembly.solvers import solve  # noqa: E402
 from assembly.spec import build_problem, load_spec  # noqa: E402
+from tests.cli.test_motion import key_spec, peg_spec  # noqa: E402
 
 CONTACT = 0.1  # mm
 NEWTON = 1e-3
