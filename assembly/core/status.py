@@ -7,6 +7,7 @@ status of ``assemble`` is :attr:`Status.exit_code`:
 status                                      exit
 ==========================================  ====
 converged, underconstrained, identified     0
+valid, finished, shown (check, batch, view) 0
 every other status                          1
 bad input (:class:`~assembly.core.errors.InputError`)   2
 an internal error                           3
@@ -37,18 +38,23 @@ class Status(enum.StrEnum):
     AMBIGUOUS = "ambiguous"  # two library parts fit the scan alike
     UNKNOWN = "unknown"  # no library part fits the scan
     FAILED = "failed"  # a batch with a failed job
+    VALID = "valid"  # a spec checked, nothing solved
+    FINISHED = "finished"  # a batch whose every job ended as its command wants
+    SHOWN = "shown"  # an output folder shown or drawn
 
     @property
     def exit_code(self) -> int:
         """0 where the command did its job, 1 where it ran but some goal is unmet."""
-        return 0 if self in SUCCESS else 1
+        return 0 if self in SUCCESS | DONE else 1
 
     @property
     def success(self) -> bool:
+        """Whether a solving command reached its goal."""
         return self in SUCCESS
 
 
 SUCCESS = frozenset({Status.CONVERGED, Status.UNDERCONSTRAINED, Status.IDENTIFIED})
+DONE = frozenset({Status.VALID, Status.FINISHED, Status.SHOWN})  # of commands that solve nothing
 
 BAD_INPUT = 2  # one ``error: <file>: <where>: <what>`` line, nothing written
 INTERNAL_ERROR = 3  # one line; ``--debug`` shows the traceback

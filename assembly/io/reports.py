@@ -1,4 +1,4 @@
-"""Report and pose files: ``report.json`` and ``poses.json``, and the files every run writes."""
+"""Report and pose files: the text of ``report.json`` and ``poses.json``."""
 
 import json
 import math

@@ -232,13 +232,13 @@ def run_manifest(
     progress: Progress = SILENT,
 ) -> BatchOutcome:
     """Run a manifest's jobs into ``output``; ``failed`` where any job of the batch
-    (of this run or an earlier one) failed, else ``converged``."""
+    (of this run or an earlier one) failed, else ``finished``."""
     checked_positive(manifest, "--workers", workers)
     jobs = read_manifest(manifest)
     records = run_batch(manifest, output, scheduler, workers, progress)
     everything = recorded_records(Path(output) / "results.jsonl")
     failed = [r["job"] for r in everything if r["exit"] != 0]
-    status = Status.FAILED if failed else Status.CONVERGED
+    status = Status.FAILED if failed else Status.FINISHED
     lines = [
         f"batch {manifest}: {len(records)} jobs run, {len(jobs) - len(records)} done "
         f"before, {len(failed)} of {len(everything)} failed"

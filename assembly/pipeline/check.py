@@ -31,7 +31,7 @@ def check_spec(
 ) -> CheckOutcome:
     """Validate a spec and count what it leaves free at its start: the summary's lines
     name the features, the freedoms per part and the redundant constraints. Its status
-    is ``converged``: the spec is good (a bad one raises ``InputError``)."""
+    is ``valid``: the spec is good (a bad one raises ``InputError``)."""
     prepared = prepare(spec_path, method, snap, progress)
     spec, problem = prepared.spec, prepared.problem
     lines = [
@@ -46,7 +46,7 @@ def check_spec(
             diagnosis = diagnose(problem, problem.initial_state())
     except NotFactored as error:
         lines.append(f"freedoms not counted: {error}")
-        return CheckOutcome(Summary("check", Status.CONVERGED, report, lines), prepared)
+        return CheckOutcome(Summary("check", Status.VALID, report, lines), prepared)
     counts = diagnosis.freedoms.counts
     lines.append(f"{plural(diagnosis.dof, 'degree')} of freedom left")
     lines += [f"  {diagnosis.freedoms.part(int(k)).describe()}" for k in np.flatnonzero(counts)]
@@ -63,7 +63,7 @@ def check_spec(
             "satisfied; `assemble run` reports them at the solution"
         )
     report.update(dof_total=diagnosis.dof, redundant=list(named))
-    return CheckOutcome(Summary("check", Status.CONVERGED, report, lines), prepared)
+    return CheckOutcome(Summary("check", Status.VALID, report, lines), prepared)
 
 
 def from_arguments(args: Namespace, progress: Progress = SILENT) -> CheckOutcome:

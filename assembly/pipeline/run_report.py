@@ -10,27 +10,15 @@ from assembly.core.elimination import NotFactored, unconnected
 from assembly.core.problem import Problem
 from assembly.core.state import State
 from assembly.core.status import Status
-from assembly.pipeline.run_summary import constraint_label
+from assembly.pipeline.run_summary import SIDES, constraint_label
 from assembly.piping.cutlist import bill_of_materials
 from assembly.piping.rounding import Rounding
-from assembly.solvers.result import SolveResult, Termination
+from assembly.solvers.result import SolveResult
 from assembly.spec.building import Placement
 from assembly.spec.reading import Spec
 from assembly.spec.rolls import free_rolls
 from assembly.spec.snap import unmatched_ports
 from energies.tolerances import residual_limit
-
-NAMED_KEYS = ("a", "b", "point", "surface", "part", "target")  # a constraint's sides, shown
-
-
-def solve_status(result: SolveResult) -> Status:
-    """What the solver's stopping reason says: converged where the stopping rule held,
-    conflicting at a minimum with energy left, else not converged."""
-    if result.termination is Termination.CONVERGED:
-        return Status.CONVERGED
-    if result.termination is Termination.STATIONARY:
-        return Status.CONFLICTING
-    return Status.NOT_CONVERGED
 
 
 def constraint_report(
@@ -42,7 +30,7 @@ def constraint_report(
     worst = placement.residuals(residuals).tolist()
     for constraint, residual in zip(spec.constraints, worst, strict=True):
         entry = {"type": constraint.type}
-        for key in NAMED_KEYS:
+        for key in SIDES:
             if key in constraint.keys and not isinstance(constraint.keys[key], list):
                 entry[key] = constraint.keys[key]
         entry.update(residual=residual, satisfied=bool(residual <= limit))
@@ -94,7 +82,7 @@ def run_report(
     stopping rule held and every constraint is satisfied; then ``unconnected`` where a
     part is tied to nothing, ``underconstrained`` where freedoms are left."""
     constraints = constraint_report(spec, placement, result.residuals, residual_limit(tolerance))
-    status = solve_status(result)
+    status = result.status
     if status is Status.CONVERGED and not all(c["satisfied"] for c in constraints):
         status = Status.NOT_CONVERGED
     left = freedoms(spec, problem, placement, cast(State, result.state), tolerance)

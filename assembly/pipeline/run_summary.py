@@ -5,7 +5,7 @@ from assembly.pipeline.summary import LISTED, listed, plural
 from assembly.spec.building import Placement
 from assembly.spec.reading import Spec
 
-SIDES = ("a", "b", "point", "surface", "part", "target")
+SIDES = ("a", "b", "point", "surface", "part", "target")  # the keys naming a constraint's sides
 
 
 def run_lines(report: dict) -> list[str]:

@@ -138,7 +138,7 @@ def view_folder(
         )
     picture = show(folder, report, view, labels)
     lines = [f"no display: wrote {picture}"] if picture else []
-    return ViewOutcome(Summary("view", Status.CONVERGED, {"command": "view"}, lines), picture)
+    return ViewOutcome(Summary("view", Status.SHOWN, {"command": "view"}, lines), picture)
 
 
 def from_arguments(args: Namespace, progress: Progress = SILENT) -> ViewOutcome:

@@ -47,7 +47,7 @@ def test_a_run_writes_the_folder_it_is_given(spec_file, tmp_path):
 
 def test_check_counts_the_freedoms_without_solving(spec_file):
     outcome = check.check_spec(spec_file())
-    assert outcome.summary.status is Status.CONVERGED
+    assert outcome.summary.status is Status.VALID and outcome.summary.exit_code == 0
     assert "1 degree of freedom left" in outcome.summary.lines
     assert outcome.summary.report["dof_total"] == 1
 

@@ -4,19 +4,24 @@ import json
 
 import pytest
 
-from assembly.core.status import BAD_INPUT, INTERNAL_ERROR, INTERRUPTED, SUCCESS, Status
+from assembly.core.status import BAD_INPUT, DONE, INTERNAL_ERROR, INTERRUPTED, SUCCESS, Status
 from assembly.io.reports import report_json
 from assembly.pipeline.summary import LISTED, Summary, listed, plural
 
 
 @pytest.mark.parametrize("status", list(Status))
 def test_every_status_has_an_exit_code_of_0_or_1(status):
-    assert status.exit_code == (0 if status in SUCCESS else 1)
+    assert status.exit_code == (0 if status in SUCCESS | DONE else 1)
 
 
 def test_the_statuses_that_succeed_are_those_of_the_contract():
     assert {s.value for s in SUCCESS} == {"converged", "underconstrained", "identified"}
     assert (BAD_INPUT, INTERNAL_ERROR, INTERRUPTED) == (2, 3, 130)
+
+
+def test_commands_that_solve_nothing_end_in_statuses_of_their_own():
+    assert {s.value for s in DONE} == {"valid", "finished", "shown"}
+    assert not DONE & SUCCESS and not any(s.success for s in DONE)
 
 
 def test_a_status_is_written_as_its_value():
