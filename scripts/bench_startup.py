@@ -6,7 +6,9 @@ Each command runs ``--runs`` times as its own process (``python -m assembly.cli`
 ``assemble`` does) after one warm-up; printed are the median, smallest and largest wall
 time, then, from one more run under ``python -X importtime``, the libraries it
 imported and the time spent importing each: the sum of the own ("self") times of its
-modules, so that a library imported from within another counts as itself.
+modules, so that a library imported from within another counts as itself; last, the
+time of a process that only imports numpy, scipy.sparse and trimesh, the floor of
+``check``.
 """
 
 import argparse
@@ -22,9 +24,12 @@ COMMANDS = (["--version"], ["--help"], ["check", "meshes/demo.toml"])
 SHOWN = 0.005  # seconds: a library whose import took less is not named
 
 
-def run(argv, extra=()):
+FLOOR = "import numpy, scipy.sparse, trimesh"  # what check cannot do without
+
+
+def run(argv, extra=(), command=None):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    command = [sys.executable, *extra, "-m", "assembly.cli", *argv]
+    command = command or [sys.executable, *extra, "-m", "assembly.cli", *argv]
     began = time.perf_counter()
     done = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True)
     if done.returncode != 0:
@@ -57,6 +62,10 @@ def main():
             f"(min {min(times):.2f}, max {max(times):.2f}, {args.runs} runs); loads "
             + (", ".join(f"{k} {v:.2f} s" for k, v in libraries.items()) or "no library")
         )
+    floor = [sys.executable, "-c", FLOOR]
+    run([], command=floor)
+    times = [run([], command=floor)[0] for _ in range(args.runs)]
+    print(f"python -c '{FLOOR}': median {statistics.median(times):.2f} s ({args.runs} runs)")
 
 
 if __name__ == "__main__":
