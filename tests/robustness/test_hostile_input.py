@@ -189,10 +189,16 @@ def demo_process(out):
     )
 
 
-@pytest.mark.parametrize("after", [0.3, 0.8, 3.0])  # importing, reading, solving
+@pytest.mark.parametrize("after", [0.3, 0.8, "rendering"])  # importing, reading, drawing
 def test_ctrl_c_during_the_demo_says_interrupted_and_exits_130(tmp_path, after):
     demo = demo_process(tmp_path / "out")
-    time.sleep(after)
+    if isinstance(after, str):  # at the progress line that starts the stage, however fast
+        shown = ""
+        while after not in shown:
+            shown = demo.stderr.readline()
+            assert shown, "the demo ended before it said " + after
+    else:
+        time.sleep(after)
     demo.send_signal(signal.SIGINT)
     out, err = demo.communicate(timeout=60)
     assert demo.returncode == 130, out + err
