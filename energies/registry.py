@@ -34,19 +34,18 @@ from typing import Any
 import numpy as np
 import trimesh
 
+from energies.contacts import FaceOnPlane, SurfaceContact
 from energies.implicit import MeshImplicit
 from energies.surfaces import Plane
 from energies.terms import (
     AxisParallel,
     Distance,
-    FaceOnPlane,
     Mate,
     NoPenetration,
     PointOnSurface,
     PointToFixed,
     PointToPoint,
     Slope,
-    SurfaceContact,
     Term,
 )
 from energies.tolerances import MIN_DIRECTION_LENGTH

@@ -32,6 +32,11 @@ GRADIENT_TOLERANCE = 1e-12
 """Scaled gradient norm, relative to ``max(1, E)``, below which a run is stationary
 (``solvers.base.stopping_test``): where the gradient vanishes to round-off."""
 
+FUNCTION_TOLERANCE = 1e-8
+"""Share of its energy by which an iteration must lower it: one that lowers it by less
+has stalled (``solvers.base.stopping_test``), at a minimum with energy left where the
+gradient is small too. Far below a slow but steady descent's few percent."""
+
 STEP_TOLERANCE = 1e-14
 """Scaled step length (part sizes and radians) below which a run has stalled: a few
 ulps of unknowns of order one, a step that moves nothing."""
@@ -40,6 +45,19 @@ CONSTRAINT_TOLERANCE = 1e-10
 """Largest violation of a hard constraint (its own units, lengths mostly) that counts
 as satisfied: hard constraints are enforced exactly, by multipliers, so that this is
 near round-off rather than at the residuals that the energy tolerance allows."""
+
+FABRICATION_TOLERANCE_MM = 0.5
+"""What a fitter takes up at a joint by default (mm between the ports' origins): a
+rounded route that misses by no more closes (``[solver] fabrication_tolerance``)."""
+
+ANGLE_TOLERANCE_DEG = 0.1
+"""The angle (degrees) between a joint's axes that a fitter takes up by default
+(``[solver] angle_tolerance``)."""
+
+ANCHOR_FUNCTION_TOLERANCE = 1e-6
+"""Share of its energy below which an iteration's decrease ends the solve with the free
+parameters pulled toward their starts (``assembly.piping.members``): that solve only
+picks the member of a family that the exact solve after it lands on."""
 
 STATIONARY_TOLERANCE = 1e-6
 """Scaled gradient norm, relative to ``max(1, E)``, below which a run that can make no
@@ -61,6 +79,19 @@ DAMPING_FLOOR = 1e-12
 """The least damping of the methods that damp ``diag(J^T J)`` directly (batched poses,
 motion paths): negligible against the curvature, so that the last steps are
 Gauss-Newton's, yet positive."""
+
+ACCELERATION_STEP = 0.1
+"""The fraction of a ``newton`` step at which the residuals' second derivative along it
+is taken by a finite difference (the geodesic acceleration)."""
+
+MAX_ACCELERATION = 0.75
+"""The largest geodesic acceleration (``2 |a| / |step|``, scaled units) that
+``newton`` adds to a step; a larger one means the step leaves the region where the
+residuals are near quadratic, and the step goes without it."""
+
+MAX_TURN = 0.25
+"""The largest turn (radians, about 14 degrees) of any angle in one ``newton`` step: a
+longer step is shortened to it."""
 
 RESOLVED_DAMPING = 1e-10
 """Damping below which a singular system's step may be round-off noise along its free

@@ -31,6 +31,8 @@ class Parameter:
 
     ``value``, ``lower``, ``upper`` and ``step`` (``None``: never rounded) are in the
     units inside (mm, radians); ``free`` parameters are unknowns within the bounds.
+    ``prefer`` holds the values to take where the constraints leave a choice (standard
+    fittings' angles), within the bounds.
     """
 
     name: str
@@ -40,6 +42,7 @@ class Parameter:
     lower: float = -np.inf
     upper: float = np.inf
     step: float | None = None
+    prefer: tuple[float, ...] = ()
 
     def shown(self, value: float | None = None) -> float:
         """A value (this one by default) in the unit of the spec."""

@@ -33,7 +33,7 @@ from assembly.core.poses import poses_from_matrices
 from assembly.core.sparse_blocks import block_triplets, stacked_csr
 from assembly.core.state import Binding, Constraints, State
 from energies.rotations import POSE_SIZE, left_jacobian, retract, skew
-from energies.terms import Term
+from energies.terms import Errors, Term
 from energies.tolerances import BOUND_ROUNDOFF
 
 if TYPE_CHECKING:
@@ -341,6 +341,16 @@ class Problem:
         scale[self.parameter_column[free[lengths]]] = self.sizes[self.parameter_part[free[lengths]]]
         return scale
 
+    def angular(self) -> np.ndarray:
+        """``(n,)`` bool: the unknowns that are angles (radians): the rotation part of
+        each free pose and the free angle parameters."""
+        out = np.zeros(self.size, dtype=bool)
+        out[: self.pose_size].reshape(-1, POSE_SIZE)[:, 3:] = True
+        free = np.flatnonzero(self.parameter_free)
+        angles = np.array([self.parameters[k].unit == "deg" for k in free], dtype=bool)
+        out[self.parameter_column[free[angles]]] = True
+        return out
+
     def block_sizes(self) -> np.ndarray:
         """Sizes of the unknowns' blocks in column order: 6 per free part, 2 per uv pair,
         then the free parameters of each part with a shape."""
@@ -553,6 +563,16 @@ class Problem:
             if binding.term.inequality:
                 c = np.minimum(c, 0.0)
             out.append(np.linalg.norm(c, axis=1))
+        return out
+
+    def instance_errors(self, state: State) -> list[Errors]:
+        """Per binding, what each instance misses by (``energies.terms.Errors``: length
+        units and radians; empty for a term without ``errors``)."""
+        out = []
+        for binding in self.bindings:
+            errors = getattr(binding.term, "errors", None)
+            values = binding.term.values(*self._arguments(binding, state))
+            out.append(Errors() if errors is None else errors(values))
         return out
 
 

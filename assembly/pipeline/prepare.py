@@ -2,6 +2,7 @@
 against its hard constraints, its ``[solver]`` options read; shared by ``run``,
 ``check`` and ``motion``."""
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -10,13 +11,15 @@ from assembly.core.errors import InputError
 from assembly.core.problem import Problem
 from assembly.pipeline.options import checked_seconds, checked_snap
 from assembly.pipeline.progress import SILENT, Progress, stage
+from assembly.piping.fabrication import Fabrication
 from assembly.solvers import get_solver
 from assembly.solvers.nlopt_adapter import NloptSolver
 from assembly.spec import build_problem, load_spec
 from assembly.spec.building import Placement
+from assembly.spec.parts import UNITS
 from assembly.spec.reading import Spec
 from assembly.spec.snap import TWIST_STEP_DEG, snap_mates
-from energies.tolerances import DEFAULT_TOLERANCE
+from energies.tolerances import ANGLE_TOLERANCE_DEG, DEFAULT_TOLERANCE, FABRICATION_TOLERANCE_MM
 
 DEFAULT_METHOD = "newton"
 
@@ -87,3 +90,14 @@ def solver_options(spec: Spec, max_seconds: float | None = None) -> dict[str, An
     if seconds is not None:
         options["max_seconds"] = checked_seconds(spec.path, seconds)
     return options
+
+
+def fabrication(spec: Spec) -> Fabrication:
+    """What a rounded route may miss by at a joint: ``[solver] fabrication_tolerance``
+    (the spec's length units; default ``FABRICATION_TOLERANCE_MM`` in them) and
+    ``angle_tolerance`` (degrees; default ``ANGLE_TOLERANCE_DEG``)."""
+    default = FABRICATION_TOLERANCE_MM / UNITS.get(spec.units or "mm", 1.0)
+    return Fabrication(
+        float(spec.solver.get("fabrication_tolerance", default)),
+        math.radians(float(spec.solver.get("angle_tolerance", ANGLE_TOLERANCE_DEG))),
+    )

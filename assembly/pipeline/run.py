@@ -1,6 +1,7 @@
 """``run``: a spec read, snapped, built, solved (and rounded where it has parameters),
 reported and written: ``poses.json``, ``report.json``, ``assembly.glb``, and for
-parameterized parts ``cutlist.csv``, ``bom.csv`` and ``pipeline.pcf``."""
+parameterized parts ``cutlist.csv``, ``bom.csv`` and ``pipeline.pcf`` where the solve
+succeeded (a route that does not close gets none)."""
 
 from argparse import Namespace
 from dataclasses import dataclass
@@ -15,7 +16,7 @@ from assembly.io.gltf import glb_bytes
 from assembly.io.reports import poses_json, report_json
 from assembly.pipeline import pictures
 from assembly.pipeline.outputs import written
-from assembly.pipeline.prepare import Prepared, prepare, solver_options
+from assembly.pipeline.prepare import Prepared, fabrication, prepare, solver_options
 from assembly.pipeline.progress import SILENT, Progress, iterations, stage
 from assembly.pipeline.run_report import parameter_report, parameter_status, run_report
 from assembly.pipeline.run_summary import captions, run_lines
@@ -66,6 +67,7 @@ def solve(
             prepared.problem,
             prepared.method,
             residual_limit(tolerance),
+            fabrication(prepared.spec),
             callback=iterations(progress),
             **options,
         )
@@ -95,12 +97,25 @@ def run_spec(
     solved = solve(prepared, max_seconds, progress)
     spec, problem, result = prepared.spec, solved.problem, solved.result
     with stage(progress, "counted the freedoms"):
-        report = run_report(spec, problem, prepared.placement, result, solved.tolerance)
+        report = run_report(
+            spec,
+            problem,
+            prepared.placement,
+            result,
+            solved.tolerance,
+            None if solved.rounding.misfit is None else fabrication(spec),
+        )
     rows = cutlist(solved.parts)
     if rows:
         report["parameters"] = parameter_report(solved.rounding, rows)
-        report["status"] = parameter_status(report, solved.tolerance)
-    summary = Summary("run", Status(report["status"]), report, run_lines(report))
+        report["status"] = parameter_status(report)
+    lines = run_lines(report)
+    if rows and not Status(report["status"]).success:
+        lines.append(
+            f"no cut list, bill of materials or PCF: the route ended {report['status']}, "
+            "and pieces cut to it would not fit"
+        )
+    summary = Summary("run", Status(report["status"]), report, lines)
     if output is not None:
         world_from_part = problem.world_from_part(result.state)
         files: dict[str, str | bytes] = {
@@ -108,7 +123,7 @@ def run_spec(
             "report.json": report_json(report),
             "assembly.glb": glb_bytes(solved.parts, world_from_part),
         }
-        if rows:
+        if rows and summary.status.success:
             files["cutlist.csv"] = csv_text(rows, CUTLIST_COLUMNS)
             files["bom.csv"] = csv_text(report["parameters"]["bom"], BOM_COLUMNS)
             pcf = pcf_text(spec.name, solved.parts, result.poses or {})

@@ -12,6 +12,7 @@ from assembly.core.state import State
 from assembly.core.status import Status
 from assembly.pipeline.run_summary import SIDES, constraint_label
 from assembly.piping.cutlist import bill_of_materials
+from assembly.piping.fabrication import Fabrication, Misfit
 from assembly.piping.rounding import Rounding
 from assembly.solvers.result import SolveResult
 from assembly.spec.building import Placement
@@ -22,18 +23,36 @@ from energies.tolerances import residual_limit
 
 
 def constraint_report(
-    spec: Spec, placement: Placement, residuals: list[np.ndarray], limit: float
+    spec: Spec,
+    placement: Placement,
+    residuals: list[np.ndarray],
+    errors: list,
+    limit: float,
+    fabrication: Fabrication | None = None,
 ) -> list[dict]:
-    """A table per constraint of the spec: its type, sides, largest residual and whether
-    that is within ``limit``."""
+    """A table per constraint of the spec: its type, sides, largest residual, and where
+    its kind has them, what it misses by: ``position_error`` (the spec's length units)
+    and ``angle_error`` (degrees), from ``problem.instance_errors``. It is
+    ``satisfied`` where its residual is within ``limit``, or, for a rounded route
+    (``fabrication`` given), where it misses by no more than the fitter takes up."""
     out = []
     worst = placement.residuals(residuals).tolist()
-    for constraint, residual in zip(spec.constraints, worst, strict=True):
+    positions, angles = placement.errors(errors)
+    for constraint, residual, position, angle in zip(
+        spec.constraints, worst, positions, angles, strict=True
+    ):
         entry = {"type": constraint.type}
         for key in SIDES:
             if key in constraint.keys and not isinstance(constraint.keys[key], list):
                 entry[key] = constraint.keys[key]
-        entry.update(residual=residual, satisfied=bool(residual <= limit))
+        satisfied = residual <= limit
+        if fabrication is not None:
+            satisfied = satisfied or Misfit(position or 0.0, angle or 0.0).within(fabrication)
+        entry.update(residual=residual, satisfied=bool(satisfied))
+        if position is not None:
+            entry["position_error"] = position
+        if angle is not None:
+            entry["angle_error"] = float(np.degrees(angle))
         if constraint.hard:
             entry["hard"] = True
         if constraint.snapped:
@@ -76,19 +95,40 @@ def freedoms(
 
 
 def run_report(
-    spec: Spec, problem: Problem, placement: Placement, result: SolveResult, tolerance: float
+    spec: Spec,
+    problem: Problem,
+    placement: Placement,
+    result: SolveResult,
+    tolerance: float,
+    fabrication: Fabrication | None = None,
 ) -> dict:
     """The report of a solved spec, its ``status`` earned: ``converged`` only where the
     stopping rule held and every constraint is satisfied; then ``unconnected`` where a
-    part is tied to nothing, ``underconstrained`` where freedoms are left."""
-    constraints = constraint_report(spec, placement, result.residuals, residual_limit(tolerance))
+    part is tied to nothing, ``underconstrained`` where freedoms are left.
+
+    A rounded route (``fabrication`` given) cannot close exactly: its solve stops where
+    the gradient vanishes with what rounding leaves, and it converges where every joint
+    misses by no more than ``fabrication``."""
+    state = cast(State, result.state)
+    constraints = constraint_report(
+        spec,
+        placement,
+        result.residuals,
+        problem.instance_errors(state),
+        residual_limit(tolerance),
+        fabrication,
+    )
     status = result.status
-    if status is Status.CONVERGED and not all(c["satisfied"] for c in constraints):
+    satisfied = all(c["satisfied"] for c in constraints)
+    if fabrication is not None and status is Status.CONFLICTING and satisfied:
+        status = Status.CONVERGED
+    if status is Status.CONVERGED and not satisfied:
         status = Status.NOT_CONVERGED
-    left = freedoms(spec, problem, placement, cast(State, result.state), tolerance)
+    left = freedoms(spec, problem, placement, state, tolerance)
     report = {
         "command": "run",
         "name": spec.name,
+        "units": spec.units or ("mm" if any(part.catalogue for part in spec.parts) else None),
         "status": status,
         "method": result.method,
         "iterations": result.iterations,
@@ -103,6 +143,7 @@ def run_report(
     }
     report.update(left)
     report["unconnected"] = unconnected(problem)
+    report["placed"], report["unreached"] = spec.placed, spec.unreached
     if spec.solver.get("snap", 0.0) > 0:
         report["unmatched_ports"] = unmatched_ports(spec)
     if report["unconnected"] and status is Status.CONVERGED:
@@ -139,9 +180,16 @@ def parameter_report(rounding: Rounding, rows: list[dict]) -> dict:
                 else parameter.shown(parameter.lower if bound == "min" else parameter.upper),
             }
         )
+    misfit = rounding.misfit
     return {
         "solved": solved,
-        "misfit": rounding.misfit,
+        "family": rounding.member.family,
+        "preferred": rounding.member.preferred,
+        "tried": rounding.member.tried,
+        "prefer_out_of_bounds": rounding.member.out_of_bounds,
+        "misfit": None if misfit is None else misfit.length,
+        "misfit_angle": None if misfit is None else float(np.degrees(misfit.angle)),
+        "within_tolerance": rounding.within,
         "free_to_close": rounding.free_to_close,
         "closes": rounding.closes,
         "cutlist": rows,
@@ -149,15 +197,14 @@ def parameter_report(rounding: Rounding, rows: list[dict]) -> dict:
     }
 
 
-def parameter_status(report: dict, tolerance: float) -> Status:
-    """``at_bound`` where the continuous solve leaves constraints unsatisfied with a
-    parameter at a bound, ``rounding_misfit`` where rounding leaves more than the limit;
-    otherwise the report's status."""
+def parameter_status(report: dict) -> Status:
+    """``rounding_misfit`` where rounding leaves a joint beyond the fabrication
+    tolerances, ``at_bound`` where the continuous solve leaves constraints unsatisfied
+    with a parameter at a bound; otherwise the report's status."""
     parameters = report["parameters"]
-    unsatisfied = not all(c["satisfied"] for c in report["constraints"])
-    if not unsatisfied:
+    if all(c["satisfied"] for c in report["constraints"]):
         return report["status"]
-    if parameters["misfit"] is not None and parameters["misfit"] > residual_limit(tolerance):
+    if parameters["misfit"] is not None and not parameters["within_tolerance"]:
         return Status.ROUNDING_MISFIT
     if any(entry["bound"] for entry in parameters["solved"]):
         return Status.AT_BOUND

@@ -6,6 +6,7 @@ from assembly.spec.building import Placement
 from assembly.spec.reading import Spec
 
 SIDES = ("a", "b", "point", "surface", "part", "target")  # the keys naming a constraint's sides
+NEAREST = "took the member nearest the starts"  # of a family where no preferred angle is taken
 
 
 def run_lines(report: dict) -> list[str]:
@@ -20,8 +21,15 @@ def run_lines(report: dict) -> list[str]:
     ]
     if worst is not None:
         sides = " ".join(str(worst[k]) for k in SIDES if k in worst)
-        lines.append(f"worst constraint: {worst['type']} {sides}: residual {worst['residual']:.2e}")
+        lines.append(
+            f"worst constraint: {worst['type']} {sides}: {miss(worst, report.get('units'))}"
+        )
     lines += freedom_lines(report)
+    if report.get("unreached"):
+        lines.append(
+            "placed by no mate from a posed part (left where they are): "
+            + listed(report["unreached"])
+        )
     if "unmatched_ports" in report:
         snapped = [f"{m['a']}-{m['b']}" for m in report["snapped"]]
         lines.append(
@@ -33,8 +41,27 @@ def run_lines(report: dict) -> list[str]:
     if report["unconnected"]:
         lines.append("connected to nothing: " + ", ".join(report["unconnected"]))
     if "parameters" in report:
-        lines += parameter_lines(report["parameters"])
+        fits = report["status"] in ("converged", "underconstrained")
+        lines += parameter_lines(report["parameters"], report.get("units"), worst, fits)
     return lines
+
+
+def miss(constraint: dict, units: str | None) -> str:
+    """What a constraint of the report misses by, in the spec's units and degrees
+    (``misses by 0.36 mm and 0.02°``), or its residual where its kind has neither."""
+    amount = amount_missed(constraint, units)
+    return f"residual {constraint['residual']:.2e}" if amount is None else f"misses by {amount}"
+
+
+def amount_missed(constraint: dict, units: str | None) -> str | None:
+    """``0.36 mm and 0.02°``: a constraint's ``position_error`` and ``angle_error``
+    where it has them."""
+    parts = []
+    if "position_error" in constraint:
+        parts.append(f"{constraint['position_error']:.3g} {units or 'length units'}")
+    if "angle_error" in constraint:
+        parts.append(f"{constraint['angle_error']:.3g}°")
+    return " and ".join(parts) or None
 
 
 def freedom_lines(report: dict) -> list[str]:
@@ -69,18 +96,35 @@ def sliding_line(count: int) -> list[str]:
     return [f"  {count} of sliding surface parameters (a contact point moves on its surface)"]
 
 
-def parameter_lines(parameters: dict) -> list[str]:
-    """The lines on solved parameters: bounds held, misfit, and the cut list."""
-    lines = []
+def parameter_lines(
+    parameters: dict, units: str | None = None, worst: dict | None = None, fits: bool = True
+) -> list[str]:
+    """The lines on solved parameters: the family and the member taken, bounds held (and
+    where the ``worst`` constraint is unmet, what the route misses by), the misfit after
+    rounding, and where the route ``fits``, the cut list as ``cutlist.csv`` gives it."""
+    unit = units or "mm"
+    lines = family_lines(parameters)
+    missed = ""
+    if worst is not None and not worst["satisfied"]:
+        amount = amount_missed(worst, unit)
+        if amount is not None:
+            missed = f"; the route misses {worst.get('b') or worst.get('a')} by {amount}"
     for entry in parameters["solved"]:
         if entry["bound"]:
             lines.append(
                 f"{entry['parameter']} is at its {entry['bound']}, "
-                f"{entry['bound_value']:g} {entry['unit']}"
+                f"{entry['bound_value']:g} {entry['unit']}{missed}"
             )
     misfit = parameters["misfit"]
     if misfit is not None:
-        lines.append(f"rounding to the steps leaves a misfit of {misfit:.3g}")
+        rounded = f"{misfit:.2g} {unit} and {parameters['misfit_angle']:.2g}°"
+        if parameters["within_tolerance"]:
+            lines.append(f"rounded to the steps, the route closes within {rounded}")
+        else:
+            lines.append(
+                f"rounded to the steps, the route misses by {rounded}, beyond the "
+                "fabrication tolerance"
+            )
     if parameters["free_to_close"]:
         lines.append(
             f"drop the step of {parameters['free_to_close']} (or mark its part field_fit) "
@@ -88,34 +132,71 @@ def parameter_lines(parameters: dict) -> list[str]:
         )
     elif misfit is not None and parameters["closes"] is False:
         lines.append("no one rounded parameter left unrounded closes it")
-    rows = parameters["cutlist"]
-    lines.append("cut list:")
+    if fits:
+        lines += cut_lines(parameters["cutlist"])
+    return lines
+
+
+def cut_lines(rows: list[dict]) -> list[str]:
+    """The cut list, a line per piece as ``cutlist.csv`` gives it."""
+    lines = ["cut list:"]
     for row in rows[:LISTED]:
-        if row["kind"] == "pipe":
-            cut = f"cut {row['cut_length']:.1f} mm"
-            if row["cut_length"] != row["length"]:
-                cut += f" (solved {row['length']:.3f})"
-        else:
-            cut = f"{row['angle']:.2f} deg"
-        fit = ", field fit" if row["field_fit"] else ""
         lines.append(
-            f"  {row['part']}: {row['kind']} NPS {row['size']} sch {row['schedule']}, {cut}{fit}"
+            f"  {row['part']}: {row['kind']} NPS {row['size']} sch {row['schedule']}, {cut(row)}"
         )
     if len(rows) > LISTED:
         lines.append(f"  and {len(rows) - LISTED} more (cutlist.csv lists them)")
     return lines
 
 
+def family_lines(parameters: dict) -> list[str]:
+    """The parameters that trade against each other, and which member was taken."""
+    family = parameters.get("family") or []
+    if not family:
+        return []
+    angles = [name for name in family if name.endswith(".angle")]
+    others = [name for name in family if name not in angles]
+    if angles and others:
+        trade = f"{_joined(angles)} trade against {_joined(others)}"
+    else:
+        trade = f"{_joined(family)} trade against each other"
+    preferred = parameters.get("preferred") or {}
+    if preferred:
+        chosen = ", ".join(f"{name} {value:g}°" for name, value in preferred.items())
+        return [f"{trade}; chose {chosen} (preferred)"]
+    if parameters.get("tried"):
+        tried = plural(len(parameters["tried"]), "combination")
+        return [f"{trade}; no preferred angle closes it ({tried} tried), {NEAREST}"]
+    if parameters.get("prefer_out_of_bounds"):
+        return [f"{trade}; no preferred angle lies within the bounds, {NEAREST}"]
+    hint = " (prefer = [45.0] on an angle chooses one)" if angles else ""
+    return [f"{trade}; {NEAREST}{hint}"]
+
+
+def _joined(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def cut(row: dict) -> str:
+    """A cut list row's cut as ``cutlist.csv`` gives it: a pipe's length, an elbow's
+    angle."""
+    if row["kind"] != "pipe":
+        return f"{row['angle']:g}°"
+    text = f"cut {row['cut_length']:g} mm"
+    if row["field_fit"]:
+        text += ", field fit"
+    elif f"{row['length']:g}" != f"{row['cut_length']:g}":
+        text += f" (solved {row['length']:g})"
+    return text
+
+
 def captions(report: dict) -> dict[str, str] | bool:
     """Pictures' labels: every part's name (``True``), and for the parts of a kind their
     cut."""
-    out = {}
-    for row in report.get("parameters", {}).get("cutlist", []):
-        if row["kind"] == "pipe":
-            fit = ", field fit" if row["field_fit"] else ""
-            out[row["part"]] = f"{row['part']}: {row['cut_length']:.1f} mm{fit}"
-        else:
-            out[row["part"]] = f"{row['part']}: {row['angle']:.2f} deg"
+    out = {
+        row["part"]: f"{row['part']}: {cut(row)}"
+        for row in report.get("parameters", {}).get("cutlist", [])
+    }
     return out or True
 
 

@@ -1,10 +1,13 @@
 """The cut list and bill of materials of the parts made of a kind (SPEC, "Parameterized
 parts"): ``cutlist.csv`` and ``bom.csv``, and the same rows for ``report.json``.
 
-A pipe's ``length`` is the length solved for with every free parameter continuous,
-``cut_length`` the one to cut: rounded to its step, or as the rounded solve left a
-field-fit part (the same where the length is given as a number); an elbow has its
-``angle`` (degrees, as cut) and no length. Lengths in millimetres.
+Both list the parts to supply: a part of a kind that is free, or fixed with
+``supply = true`` (a fixed nozzle is in place already, and only the PCF shows it). A
+pipe's ``length`` is the length solved for with every free parameter continuous,
+``cut_length`` the one to cut: rounded to its step, a field-fit piece to
+``FIELD_FIT_PRECISION`` (the same as ``length`` where the length is given as a
+number); an elbow has its ``angle`` (degrees, as cut: a free angle without a step to
+``ANGLE_PRECISION``) and its bend ``radius``, and no length. Lengths in millimetres.
 """
 
 import csv
@@ -14,16 +17,29 @@ from typing import Any
 
 from assembly.core.part import Part
 
-CUTLIST_COLUMNS = ("part", "kind", "size", "schedule", "length", "cut_length", "angle", "field_fit")
-BOM_COLUMNS = ("kind", "size", "schedule", "count", "total_length")
+CUTLIST_COLUMNS = (
+    "part",
+    "kind",
+    "size",
+    "schedule",
+    "length",
+    "cut_length",
+    "angle",
+    "radius",
+    "field_fit",
+)
+BOM_COLUMNS = ("kind", "size", "schedule", "angle", "radius", "count", "total_length")
+FIELD_FIT_PRECISION = 1  # decimals of a millimetre a field-fit piece is given to
+ANGLE_PRECISION = 2  # decimals of a degree a trimmed elbow's angle is given to
 
 
 def cutlist(parts: Iterable[Part]) -> list[dict[str, Any]]:
-    """A row (dict by ``CUTLIST_COLUMNS``) per part made of a kind, in part order."""
+    """A row (dict by ``CUTLIST_COLUMNS``) per part to supply (see the module), in part
+    order."""
     rows = []
     for part in parts:
         made = part.catalogue
-        if made is None:
+        if made is None or not made["supply"]:
             continue
         pipe = made["kind"] == "pipe"
         rows.append(
@@ -33,12 +49,28 @@ def cutlist(parts: Iterable[Part]) -> list[dict[str, Any]]:
                 "size": made["size"],
                 "schedule": made["schedule"],
                 "length": _shown(made.get("solved", made["length"])) if pipe else None,
-                "cut_length": _shown(made["length"]) if pipe else None,
-                "angle": None if pipe else _shown(made["angle"]),
+                "cut_length": _cut(part) if pipe else None,
+                "angle": None if pipe else _angle(part),
+                "radius": None if pipe else _shown(made["radius"]),
                 "field_fit": made["field_fit"],
             }
         )
     return rows
+
+
+def _cut(part: Part) -> float:
+    """A pipe's length to cut: to its step as solved, a field-fit piece to a tenth."""
+    length = part.catalogue["length"]
+    if part.catalogue["field_fit"]:
+        return round(float(length), FIELD_FIT_PRECISION)
+    return _shown(length)
+
+
+def _angle(part: Part) -> float:
+    """An elbow's angle as cut: a free angle without a step to a hundredth of a degree."""
+    angle = part.catalogue["angle"]
+    free = part.shape is not None and part.shape.parameters[0].step is None
+    return round(float(angle), ANGLE_PRECISION) if free else _shown(angle)
 
 
 def _shown(value):
@@ -47,14 +79,15 @@ def _shown(value):
 
 
 def bill_of_materials(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """A row (dict by ``BOM_COLUMNS``) per kind, size and schedule of the cut list rows:
-    their count and the total cut length of pipe (``None`` for elbows)."""
+    """A row (dict by ``BOM_COLUMNS``) per kind, size, schedule, angle and radius of the
+    cut list rows: their count and the total cut length of pipe (``None`` for
+    elbows)."""
     groups = {}
     for row in rows:
-        key = (row["kind"], row["size"], row["schedule"])
+        key = (row["kind"], row["size"], row["schedule"], row["angle"], row["radius"])
         count, total = groups.get(key, (0, None))
         if row["cut_length"] is not None:
-            total = (total or 0.0) + row["cut_length"]
+            total = round((total or 0.0) + row["cut_length"], 6)
         groups[key] = (count + 1, total)
     return [
         dict(zip(BOM_COLUMNS, (*key, count, total), strict=True))

@@ -199,6 +199,7 @@ def solved(part: Part, values: npt.ArrayLike, continuous: npt.ArrayLike | None =
     catalogue = {
         **made.parameters,
         "field_fit": old["field_fit"],
+        "supply": old.get("supply", True),
         "solved": shape.parameters[0].shown(continuous[0]),
     }
     return replace(

@@ -29,6 +29,7 @@ from energies.tolerances import (
     ARMIJO,
     CONSTRAINT_TOLERANCE,
     DEFAULT_TOLERANCE,
+    FUNCTION_TOLERANCE,
     GRADIENT_TOLERANCE,
     STATIONARY_TOLERANCE,
     STEP_TOLERANCE,
@@ -38,6 +39,7 @@ DEFAULTS: Options = {
     "tolerance": DEFAULT_TOLERANCE,
     "max_iterations": 200,
     "gradient_tolerance": GRADIENT_TOLERANCE,
+    "function_tolerance": FUNCTION_TOLERANCE,
     "step_tolerance": STEP_TOLERANCE,
     "constraint_tolerance": CONSTRAINT_TOLERANCE,
     "stationary_tolerance": STATIONARY_TOLERANCE,
@@ -150,14 +152,20 @@ def scaled_gradient_norm(problem: Problem, gradient: np.ndarray) -> float:
 
 
 def stopping_test(
-    problem: Problem, iterate: Iterate, iterations: int, options: Options
+    problem: Problem,
+    iterate: Iterate,
+    iterations: int,
+    options: Options,
+    previous: float | None = None,
 ) -> tuple[Termination, str] | None:
     """The reason to stop at this iterate, or ``None`` to go on.
 
     The shared rule of every method: converged when the energy is below ``tolerance``
     with the hard constraints within ``constraint_tolerance``; stationary when the
     scaled gradient is below ``gradient_tolerance * max(1, E)``; a step below
-    ``step_tolerance`` (scaled) is a stall, judged by ``stalled``.
+    ``step_tolerance`` (scaled), or, with the hard constraints met, an energy that fell
+    from ``previous`` (the last iterate's) by less than ``function_tolerance`` of
+    itself, is a stall, judged by ``stalled``.
     """
     satisfied = iterate.violation <= options["constraint_tolerance"]
     if iterate.energy <= options["tolerance"] and satisfied:
@@ -173,6 +181,18 @@ def stopping_test(
             iterate,
             Termination.SMALL_STEP,
             f"step {iterate.step:.1e} below the step tolerance",
+            options,
+        )
+    if (
+        satisfied
+        and previous is not None
+        and 0.0 <= previous - iterate.energy <= options["function_tolerance"] * iterate.energy
+    ):
+        return stalled(
+            problem,
+            iterate,
+            Termination.SMALL_STEP,
+            f"the energy fell by less than {options['function_tolerance']:.0e} of itself",
             options,
         )
     return None
@@ -228,11 +248,13 @@ def run(solver: Solver, problem: Problem, state: State = None, **options: Any) -
     escapes, iterations = 0, 0
     callback = options["callback"]
     deadline = None if options["max_seconds"] is None else start + options["max_seconds"]
+    previous = None
     while True:
-        reason = stopping_test(counted, iterate, iterations, options)
+        reason = stopping_test(counted, iterate, iterations, options, previous)
         if reason is None and deadline is not None and time.perf_counter() >= deadline:
             reason = past_time_limit(options)
         if reason is None:
+            previous = iterate.energy
             try:
                 iterate = solver.update(counted, iterate, options)
             except Stop as stop:
@@ -245,6 +267,7 @@ def run(solver: Solver, problem: Problem, state: State = None, **options: Any) -
                 termination, message = reason
                 break
             escapes += 1
+            previous = None
             iterate = solver.init_state(counted, moved[0], options)
             iterate.step = moved[1]
         iterations += 1

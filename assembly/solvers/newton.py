@@ -19,6 +19,12 @@ hardly see (a seated face sliding in its plane, once the face is level) gets a
 damping near zero, and the step, which damping makes ``D``-orthogonal rather than
 orthogonal to the free directions, sends the part far along them.
 
+No step turns an angle (a part's rotation component, a free angle) by more than
+``MAX_TURN``: the step is shortened, its direction kept. Rotations are where the
+residuals are far from linear; a Gauss-Newton step that turns a chain of parts by a
+large angle at once lands them on a bound or on a far branch of a loop, where a
+shorter one follows the loop's closure.
+
 Unknowns with bounds (free parameters) are projected: the retraction clips them, and
 an unknown at a bound that the step would cross is held there for the iteration (its
 column of ``J`` dropped), so that the others settle with it at the bound.
@@ -28,6 +34,8 @@ unknowns and preconditioned conjugate gradients (block-Jacobi on 6x6 pose blocks
 above it; ``linear_solver`` forces one.
 """
 
+from collections.abc import Callable
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -36,9 +44,12 @@ from assembly.solvers.base import Counted, Iterate, Stop
 from assembly.solvers.protocols import Options, Problem, State
 from assembly.solvers.result import Termination
 from energies.tolerances import (
+    ACCELERATION_STEP,
     BLOCK_FLOOR,
     CG_TOLERANCE,
     INITIAL_DAMPING,
+    MAX_ACCELERATION,
+    MAX_TURN,
     MIN_DAMPING,
     NO_PREDICTED_DECREASE,
     RESOLVED_DAMPING,
@@ -76,13 +87,19 @@ class LevenbergMarquardt:
         normal = (jac.T @ jac).tocsr()
         scaling = marquardt_scaling(problem, normal)
         mu = iterate.memory["damping"]
+        angular = problem.angular()
         relative = np.sqrt(iterate.energy) / max(iterate.memory["start_norm"], TINY)
         for _ in range(options["max_rejections"]):
             lam = mu * relative
-            delta = solve_spd(normal + sp.diags(lam * scaling), rhs, options)
+            solve = factored(normal + sp.diags(lam * scaling), options)
+            delta = solve(rhs)
+            turn = np.abs(delta[angular]).max(initial=0.0)
+            if turn > MAX_TURN:
+                delta = delta * (MAX_TURN / turn)
             predicted = float(2.0 * rhs @ delta - delta @ (normal @ delta))
-            state = problem.retract(iterate.state, delta)
-            energy = problem.energy(state)
+            delta, state, energy = _best_step(
+                problem, iterate, delta, accelerated(problem, iterate, jac, delta, solve)
+            )
             actual = iterate.energy - energy
             rho = actual / predicted if predicted > 0 else -1.0
             accepted = rho > 0.25 or actual > 0
@@ -117,21 +134,63 @@ def marquardt_scaling(problem: Problem, normal: sp.csr_matrix) -> np.ndarray:
     return np.maximum(scaled, floor) / scale**2
 
 
-def solve_spd(matrix: sp.spmatrix, rhs: np.ndarray, options: Options) -> np.ndarray:
-    """Solve a sparse symmetric positive definite system by the configured method."""
+def _best_step(
+    problem: Counted, iterate: Iterate, delta: np.ndarray, acceleration: np.ndarray
+) -> tuple[np.ndarray, State, float]:
+    """``(step, state, energy)``: the step with its geodesic acceleration where that
+    lowers the energy, else the step alone."""
+    if acceleration.any():
+        step = delta + acceleration
+        state = problem.retract(iterate.state, step)
+        energy = problem.energy(state)
+        if energy < iterate.energy:
+            return step, state, energy
+    state = problem.retract(iterate.state, delta)
+    return delta, state, problem.energy(state)
+
+
+def accelerated(
+    problem: Counted,
+    iterate: Iterate,
+    jac: sp.csr_matrix,
+    delta: np.ndarray,
+    solve: Callable[[np.ndarray], np.ndarray],
+) -> np.ndarray:
+    """``(n,)`` the geodesic acceleration's half of a step ``delta``: the correction
+    ``a / 2`` with ``(J^T J + lambda D) a = -J^T r''``, ``r''`` the residuals' second
+    derivative along ``delta`` by a finite difference; zero where it is not at most
+    ``MAX_ACCELERATION`` of the step."""
+    h = ACCELERATION_STEP
+    ahead = problem.residual(problem.retract(iterate.state, h * delta))
+    second = (2.0 / h) * ((ahead - iterate.residual) / h - jac @ delta)
+    acceleration = solve(-(jac.T @ second))
+    size = float(np.linalg.norm(delta / problem.variable_scale()))
+    if not np.all(np.isfinite(acceleration)) or not size:
+        return np.zeros_like(delta)
+    if np.linalg.norm(acceleration / problem.variable_scale()) > MAX_ACCELERATION * size:
+        return np.zeros_like(delta)
+    return 0.5 * acceleration
+
+
+def factored(matrix: sp.spmatrix, options: Options) -> Callable[[np.ndarray], np.ndarray]:
+    """``rhs -> x`` solving a sparse symmetric positive definite system by the configured
+    method (one factorization for every right-hand side where direct)."""
     method = options["linear_solver"]
     if method == "auto":
         method = "direct" if matrix.shape[0] <= options["direct_limit"] else "cg"
     if method == "direct":
-        factor = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A")
-        return factor.solve(rhs)
+        return spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A").solve
     preconditioner = _block_jacobi(matrix)
-    solution, info = spla.cg(
-        matrix, rhs, rtol=CG_TOLERANCE, maxiter=10 * matrix.shape[0], M=preconditioner
-    )
-    if info < 0:
-        raise Stop(Termination.FAILED, "conjugate gradients broke down")
-    return solution
+
+    def conjugate_gradients(rhs: np.ndarray) -> np.ndarray:
+        solution, info = spla.cg(
+            matrix, rhs, rtol=CG_TOLERANCE, maxiter=10 * matrix.shape[0], M=preconditioner
+        )
+        if info < 0:
+            raise Stop(Termination.FAILED, "conjugate gradients broke down")
+        return solution
+
+    return conjugate_gradients
 
 
 def _block_jacobi(matrix, block=6):

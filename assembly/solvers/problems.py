@@ -49,6 +49,10 @@ class VectorProblem:
     def variable_scale(self) -> np.ndarray:
         return np.ones(self.size)
 
+    def angular(self) -> np.ndarray:
+        """No unknown is an angle: a vector problem has no rotations."""
+        return np.zeros(self.size, dtype=bool)
+
     def block_sizes(self) -> np.ndarray:
         """Every unknown its own block: no structure to exploit."""
         return np.ones(self.size, dtype=np.int64)

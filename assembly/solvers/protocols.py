@@ -59,6 +59,10 @@ class Problem(Protocol):
         """``(n,)`` typical size of each unknown (lengths in part sizes, radians 1)."""
         ...
 
+    def angular(self) -> np.ndarray:
+        """``(n,)`` bool: the unknowns that are angles (radians)."""
+        ...
+
     def block_sizes(self) -> np.ndarray:
         """Sizes of the unknowns' blocks in column order, ``(B,)`` int."""
         ...

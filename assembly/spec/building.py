@@ -44,6 +44,23 @@ class Placement:
                 np.maximum.at(out, owners, values)
         return out
 
+    def errors(self, errors: list) -> tuple[list, list]:
+        """``(position, angle)``, each ``(C,)`` with ``None`` where a constraint's term
+        has no such part: the largest instance error of each constraint (length units,
+        radians), from ``problem.instance_errors``: one ``Errors`` per binding."""
+        count = len(self.binding)
+        out = []
+        for part in ("position", "angle"):
+            largest = np.zeros(count)
+            given = np.zeros(count, dtype=bool)
+            for k, found in enumerate(errors):
+                values = getattr(found, part)
+                if values is not None and values.size:
+                    np.maximum.at(largest, self.constraint_of[k], values)
+                    given[self.constraint_of[k]] = True
+            out.append([float(v) if g else None for v, g in zip(largest, given, strict=True)])
+        return out[0], out[1]
+
 
 def _option_key(value):
     return value if isinstance(value, (int, float, str, type(None))) else id(value)

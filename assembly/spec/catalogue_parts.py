@@ -4,7 +4,10 @@ parameters instead of a mesh file, made by ``assembly.piping.generated``.
 ``size`` and ``schedule`` are the catalogue's designations (a whole number reads as
 its digits); a pipe's ``length`` is in millimetres, an elbow's ``angle`` in degrees and
 its ``radius`` ``"long"``, ``"short"`` or millimetres. A length or angle given as a
-table (``free = true``, ``min``, ``max``, ``step``, ``start``) is solved for.
+table (``free = true``, ``min``, ``max``, ``step``, ``start``, and for an angle
+``prefer``) is solved for. ``supply`` says whether the bill of materials buys the
+part: by default a free part is bought and a fixed one (a nozzle already in place)
+is not.
 """
 
 import math
@@ -15,7 +18,16 @@ from assembly.core.parameters import Parameter, Shape
 from assembly.piping.generated import make, shape_of
 from assembly.spec.checker import Checker, show
 
-GENERATED_KEYS = ("kind", "size", "schedule", "length", "radius", "angle", "field_fit")
+GENERATED_KEYS = (
+    "kind",
+    "size",
+    "schedule",
+    "length",
+    "radius",
+    "angle",
+    "field_fit",
+    "supply",
+)
 # name: default min, default max, and the open range they must lie in (mm, degrees)
 FREE_DEFAULTS = {"length": (1.0, 12000.0, 0.0, math.inf), "angle": (1.0, 179.0, 0.0, 180.0)}
 
@@ -101,13 +113,14 @@ class CatalogueParts:
 
     def _free(self, table, where, name):
         """The ``Parameter`` of a free length or angle table (``free = true``, ``min``,
-        ``max``, ``step``, ``start``; see ``FREE_DEFAULTS``), in the units inside."""
+        ``max``, ``step``, ``start``, and for an angle ``prefer``, a list of degrees; see
+        ``FREE_DEFAULTS``), in the units inside."""
         check = self.check
-        check.keys(table, {"free", "min", "max", "step", "start"}, where)
+        check.keys(table, {"free", "min", "max", "step", "start", "prefer"}, where)
         if table.get("free") is not True:
             check.fail(
                 where,
-                "a table here is a free parameter (free = true, min, max, step); "
+                "a table here is a free parameter (free = true, min, max, step, prefer); "
                 "a fixed one is a number",
             )
         lower, upper, low, high = FREE_DEFAULTS[name]
@@ -127,6 +140,7 @@ class CatalogueParts:
         start = check.number(table.get("start", (lower + upper) / 2.0), f"{where}.start")
         if not lower <= start <= upper:
             check.fail(f"{where}.start", f"the start {start} lies outside min and max")
+        prefer = self._preferred(table, where, name)
         unit, inside = ("mm", float) if name == "length" else ("deg", math.radians)
         return Parameter(
             name,
@@ -136,4 +150,18 @@ class CatalogueParts:
             inside(lower),
             inside(upper),
             None if step is None else inside(step),
+            tuple(inside(value) for value in prefer),
         )
+
+    def _preferred(self, table, where, name):
+        """The ``prefer`` list of a free angle table (degrees; those outside min and max
+        are never taken)."""
+        if "prefer" not in table:
+            return []
+        check = self.check
+        if name != "angle":
+            check.fail(f"{where}.prefer", "prefer is for a free angle (standard fittings' degrees)")
+        values = table["prefer"]
+        if not isinstance(values, list) or not values:
+            check.fail(f"{where}.prefer", f"expected a list of degrees, got {show(values)}")
+        return [check.number(value, f"{where}.prefer[{i}]") for i, value in enumerate(values)]

@@ -226,6 +226,8 @@ def read_parts(
                 check.fail(f"{where}.{stray[0]}", "only a part of a kind (no mesh) takes it")
             mesh, (ports, points, surfaces) = meshes.get(table["mesh"], f"{where}.mesh")
         fixed = check.boolean(table.get("fixed", False), f"{where}.fixed")
+        if catalogue is not None:
+            catalogue["supply"] = check.boolean(table.get("supply", not fixed), f"{where}.supply")
         if table.keys() & {"ports", "points", "surfaces"}:
             own_ports, own_points, own_surfaces = read_features(check, table, where, mesh)
             ports = own_ports if table.get("ports") == "auto" else {**ports, **own_ports}

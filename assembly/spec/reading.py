@@ -18,9 +18,20 @@ from assembly.spec.checker import Checker, read_toml, show
 from assembly.spec.constraints import Constraint, read_constraint
 from assembly.spec.kinds import check_kind
 from assembly.spec.parts import UNITS, read_parts
+from assembly.spec.placing import placing
 
+POSE_KEYS = frozenset({"position", "rotation", "transform"})
 SOLVER_KEYS = frozenset(
-    {"method", "tolerance", "max_iterations", "max_seconds", "snap", "snap_twist"}
+    {
+        "method",
+        "tolerance",
+        "max_iterations",
+        "max_seconds",
+        "snap",
+        "snap_twist",
+        "fabrication_tolerance",
+        "angle_tolerance",
+    }
 )
 
 
@@ -32,6 +43,9 @@ class Spec:
     ``path`` is the spec file, ``name`` the spec's, ``solver`` its ``[solver]`` table as
     checked (degrees and seconds as written), ``parts`` its ``Part``s in file order,
     ``constraints`` its ``Constraint``s; ``index`` maps a part's name to its place.
+    ``placed`` names the parts placed from the mates (``assembly.spec.placing``),
+    ``unreached`` the unposed parts no walk from a posed part reached; ``units`` is
+    the spec's length unit (``None`` where it names none).
     """
 
     path: Path
@@ -40,6 +54,9 @@ class Spec:
     parts: list
     world_from_part: np.ndarray
     constraints: list = field(default_factory=list)
+    placed: list = field(default_factory=list)
+    unreached: list = field(default_factory=list)
+    units: str | None = None
 
     def __post_init__(self) -> None:
         self.index = {part.name: i for i, part in enumerate(self.parts)}
@@ -89,13 +106,14 @@ def load_spec(path: str | Path) -> Spec:
         )
     if "snap" in solver and check.number(solver["snap"], "solver.snap") < 0:
         check.fail("solver.snap", f"expected a distance of 0 or more, got {solver['snap']}")
-    if "snap_twist" in solver:
-        check.number(solver["snap_twist"], "solver.snap_twist", positive=True)
+    for key in ("snap_twist", "fabrication_tolerance", "angle_tolerance"):
+        if key in solver:
+            check.number(solver[key], f"solver.{key}", positive=True)
     parts_table = check.table(document.get("parts", {}), "parts")
     if not parts_table:
         check.fail("parts", "a spec needs at least one part")
     parts, poses = read_parts(check, parts_table, path.parent, units)
-    spec = Spec(path, str(document.get("name", path.stem)), solver, parts, poses)
+    spec = Spec(path, str(document.get("name", path.stem)), solver, parts, poses, units=units)
     raw = document.get("constraints", [])
     if not isinstance(raw, list):
         check.fail("constraints", "expected [[constraints]] entries")
@@ -103,4 +121,11 @@ def load_spec(path: str | Path) -> Spec:
         constraint = read_constraint(check, spec, entry, f"constraints[{i}]")
         constraint.index = i
         spec.constraints.append(constraint)
+    posed = [
+        part.fixed or bool(POSE_KEYS & table.keys())
+        for part, table in zip(parts, parts_table.values(), strict=True)
+    ]
+    spec.world_from_part, spec.placed, spec.unreached = placing(spec, np.array(posed))
+    for part, pose in zip(spec.parts, spec.world_from_part, strict=True):
+        part.world_from_part = pose
     return spec

@@ -75,8 +75,11 @@ b = "b.end0"
 def test_the_demo_converges_and_writes_its_pictures(tmp_path):
     status, out, err = assemble("demo", "-o", tmp_path / "demo")
     assert status == 0, err
-    # every mate has its twist: only the flange seated on the plate may slide and turn
-    assert "underconstrained" in out and "base_flange: 3 free" in out
+    # every mate has its twist: only the flange seated on the plate may move, and the
+    # support's tip on pipe_a1 leaves it a slide along x and a turn about the support
+    assert "underconstrained" in out and "base_flange: 2 free" in out
+    report = json.loads((tmp_path / "demo" / "report.json").read_text())
+    assert {name for name, count in report["dof"].items() if count} == {"base_flange"}
     names = {p.name for p in (tmp_path / "demo").iterdir()}
     assert names == {"poses.json", "report.json", "assembly.glb", "assembly.png", "assembly.gif"}
     report = json.loads((tmp_path / "demo" / "report.json").read_text())

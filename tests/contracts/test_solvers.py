@@ -93,7 +93,7 @@ def test_newton_reaches_the_rosenbrock_minimum_to_1e_10():
 PINNED = {
     "sd": (109, 120),
     "cg": (31, 48),
-    "newton": (18, 28),
+    "newton": (11, 43),
     "sqp": (15, 30),
     "nlopt:LD_LBFGS": (38, 54),
     "nlopt:LD_SLSQP": (34, 48),

@@ -9,20 +9,19 @@ import functools
 import numpy as np
 import trimesh
 
+from energies.contacts import FaceOnPlane, SurfaceContact
 from energies.implicit import MeshImplicit
 from energies.rotations import exp
 from energies.surfaces import Cone, Cylinder, Plane, Sphere, Torus
 from energies.terms import (
     AxisParallel,
     Distance,
-    FaceOnPlane,
     Mate,
     NoPenetration,
     PointOnSurface,
     PointToFixed,
     PointToPoint,
     Slope,
-    SurfaceContact,
 )
 
 

@@ -4,9 +4,10 @@ import trimesh
 
 from assembly.core.part import Part, Port
 from assembly.core.problem import Problem
+from energies.contacts import SurfaceContact
 from energies.rotations import exp, matrix_from_pose
 from energies.surfaces import Plane, Sphere
-from energies.terms import Mate, NoPenetration, PointOnSurface, PointToFixed, SurfaceContact
+from energies.terms import Mate, NoPenetration, PointOnSurface, PointToFixed
 
 
 def pose(rng, scale=1.0):

@@ -78,8 +78,11 @@ def run(tmp_path, text, *extra):
     spec.write_text(text)
     status, out, err = assemble("run", spec, "-o", tmp_path / "out", *extra)
     report = json.loads((tmp_path / "out" / "report.json").read_text())
-    with open(tmp_path / "out" / "cutlist.csv") as stream:
-        rows = {row["part"]: row for row in csv.DictReader(stream)}
+    cut = tmp_path / "out" / "cutlist.csv"
+    rows = None
+    if cut.exists():
+        with open(cut) as stream:
+            rows = {row["part"]: row for row in csv.DictReader(stream)}
     return status, out + err, report, rows
 
 
@@ -87,11 +90,11 @@ def solved(report):
     return {entry["parameter"]: entry for entry in report["parameters"]["solved"]}
 
 
-def free_length(extra=""):
-    return f"length = {{ free = true, min = 50.0, max = 6000.0, step = 1.0{extra} }}"
+def free_length(extra="", step=1.0):
+    return f"length = {{ free = true, min = 50.0, max = 6000.0, step = {step}{extra} }}"
 
 
-def l_closure(run_x, rise, seed=0):
+def l_closure(run_x, rise, seed=0, step=1.0):
     """Pipe, 90 degree elbow, pipe from a nozzle facing +x at the origin up to a nozzle
     ``run_x`` along and ``rise`` above it, facing down."""
     nozzles = nozzle_poses([0.0, 0.0, 0.0], ([run_x, 0.0, rise], [0.0, 0.0, -1.0]))
@@ -105,9 +108,9 @@ def l_closure(run_x, rise, seed=0):
     poses["riser"][:3, 3] = [run_x + 20.0, 10.0, rise / 2]
     poses["bend"][:3, 3] = [run_x - 200.0, -10.0, 30.0]
     pieces = [
-        ("run", ['kind = "pipe"', free_length()]),
+        ("run", ['kind = "pipe"', free_length(step=step)]),
         ("bend", ['kind = "elbow"', "angle = 90.0"]),
-        ("riser", ['kind = "pipe"', free_length()]),
+        ("riser", ['kind = "pipe"', free_length(step=step)]),
     ]
     mates = [
         ("nozzle_a.outlet", "run.inlet", 0.0),
@@ -130,17 +133,39 @@ def test_a_closure_solves_the_lengths_of_the_hand_computation(tmp_path):
     assert float(rows["run"]["length"]) == pytest.approx(run_length, abs=1e-6)
     assert rows["run"]["cut_length"] == "2842.0" and rows["riser"]["cut_length"] == "1042.0"
     assert lengths["run.length"]["rounded"] and lengths["run.length"]["cut"] == 2842.0
-    # both cut lengths rounded up 0.4 mm: the closure cannot take that up anywhere
+    # both cut lengths rounded up 0.4 mm: the joints take it up within 0.5 mm and 0.1 deg
+    assert report["status"] == "converged" and status == 0, output
+    parameters = report["parameters"]
+    assert 0.0 < parameters["misfit"] <= 0.5 and 1e-4 < parameters["misfit_angle"] <= 0.1
+    assert parameters["within_tolerance"] and parameters["free_to_close"] is None
+    assert "the route closes within" in output
+
+
+def test_a_rounding_beyond_the_fabrication_tolerance_is_a_misfit_with_no_cut_list(tmp_path):
+    nozzles, pieces, poses, mates = l_closure(3000.0, 1200.0, step=25.0)
+    status, output, report, rows = run(tmp_path, spec_text(nozzles, pieces, poses, mates))
     assert report["status"] == "rounding_misfit" and status == 1, output
-    assert report["parameters"]["misfit"] > 1e-6
-    # freeing either one alone leaves the other's 0.4 mm: none closes it
-    assert report["parameters"]["free_to_close"] is None
-    assert report["parameters"]["closes"] is False
-    assert "misfit" in output and "no one rounded parameter left unrounded closes it" in output
+    parameters = report["parameters"]
+    assert not parameters["within_tolerance"]
+    assert parameters["misfit"] > 0.5 or parameters["misfit_angle"] > 0.1
+    # both rounded 8.4 mm up: freeing either one alone leaves the other's, none closes it
+    assert parameters["free_to_close"] is None and parameters["closes"] is False
+    assert "beyond the fabrication tolerance" in output
+    assert "no one rounded parameter left unrounded closes it" in output
+    assert rows is None and "no cut list, bill of materials or PCF" in output
+    assert not (tmp_path / "out" / "pipeline.pcf").exists()
+
+
+def test_a_looser_fabrication_tolerance_takes_the_same_rounding(tmp_path):
+    nozzles, pieces, poses, mates = l_closure(3000.0, 1200.0, step=25.0)
+    loose = "fabrication_tolerance = 20.0\nangle_tolerance = 2.0"
+    status, output, report, rows = run(tmp_path, spec_text(nozzles, pieces, poses, mates, loose))
+    assert report["status"] == "converged" and status == 0, output
+    assert report["parameters"]["within_tolerance"] and rows is not None
 
 
 def test_the_rounded_length_that_closes_a_misfit_is_named(tmp_path):
-    nozzles, pieces, poses, mates = l_closure(3000.0, 1200.0)
+    nozzles, pieces, poses, mates = l_closure(3000.0, 1200.0, step=25.0)
     pieces[2] = ("riser", ['kind = "pipe"', "length = { free = true, min = 50.0, max = 6000.0 }"])
     status, output, report, rows = run(tmp_path, spec_text(nozzles, pieces, poses, mates))
     assert status == 1 and report["status"] == "rounding_misfit", output
@@ -151,14 +176,18 @@ def test_the_rounded_length_that_closes_a_misfit_is_named(tmp_path):
 def test_nozzles_closer_than_the_takeouts_end_at_the_bound_named(tmp_path):
     nozzles, pieces, poses, mates = l_closure(180.0, 1200.0)  # 180 < 152.4 + 6 + 50
     for method in ("newton", "sqp"):
-        status, output, report, _ = run(
+        status, output, report, rows = run(
             tmp_path, spec_text(nozzles, pieces, poses, mates), "--method", method
         )
         assert status == 1 and report["status"] == "at_bound", output
         entry = solved(report)["run.length"]
         assert entry["bound"] == "min" and entry["solved"] == pytest.approx(50.0)
-        assert "run.length is at its min, 50 mm" in output
+        assert "run.length is at its min, 50 mm; the route misses" in output
+        # the run is 28.4 mm too long for the nozzles: a joint gapes or turns by it
+        worst = max(report["constraints"], key=lambda c: c["residual"])
+        assert worst["position_error"] > 1.0 or worst["angle_error"] > 0.5, output
         assert solved(report)["riser.length"]["bound"] is None
+        assert rows is None and "no cut list" in output
 
 
 def rolling_offset(advance, roll, set_, seed=1):
@@ -211,7 +240,7 @@ def test_a_rolling_offset_has_the_travel_of_the_textbook(tmp_path):
     # along the runs: the stubs' welds, the fixed pipes, the takeouts, the offset's advance
     along = 4 * GAP + 300.0 + 400.0 + 2 * takeout + true_set / np.tan(theta)
     assert along == pytest.approx(advance, abs=1e-6)
-    assert float(rows["bend_1"]["angle"]) == pytest.approx(np.degrees(theta), abs=1e-6)
+    assert float(rows["bend_1"]["angle"]) == round(np.degrees(theta), 2)  # trimmed to 0.01 deg
 
 
 def test_a_field_fit_straight_takes_up_what_rounding_leaves(tmp_path):
@@ -231,8 +260,9 @@ def test_a_field_fit_straight_takes_up_what_rounding_leaves(tmp_path):
     assert status == 0 and report["status"] == "converged", output
     cut = [float(rows[f"spool_{k}"]["cut_length"]) for k in range(3)]
     assert cut[0] == round(cut[0]) and cut[1] == round(cut[1])
-    assert cut[2] != round(cut[2])  # the field fit keeps what is left
-    assert sum(cut) == pytest.approx(2500.37 - 4 * GAP, abs=1e-6)  # the csv's millionths
+    assert cut[2] != round(cut[2])  # the field fit keeps what is left, to 0.1 mm
+    assert cut[2] == round(cut[2], 1)
+    assert sum(cut) == pytest.approx(2500.37 - 4 * GAP, abs=0.05)
     assert rows["spool_2"]["field_fit"] == "True"
     assert max(c["residual"] for c in report["constraints"]) <= 1e-9
     assert report["parameters"]["misfit"] <= 1e-9 and report["parameters"]["free_to_close"] is None
@@ -246,8 +276,22 @@ def test_the_closure_demo_cuts_its_travel_to_the_millimetre_in_under_a_second(tm
     values = solved(report)
     assert values["travel.length"]["rounded"] and values["travel.length"]["cut"] % 1.0 == 0.0
     assert not values["spool_3.length"]["rounded"]  # the field fit
-    assert values["bend_1.angle"]["cut"] == pytest.approx(values["bend_2.angle"]["cut"], abs=1e-8)
-    assert max(c["residual"] for c in report["constraints"]) <= 1e-9
+    # no positions on the route: placed from the mates, and 45 degree elbows close it
+    assert sorted(report["placed"]) == ["bend_1", "bend_2", "spool_1", "spool_3", "travel"]
+    assert values["bend_1.angle"]["cut"] == values["bend_2.angle"]["cut"] == 45.0
+    parameters = report["parameters"]
+    assert parameters["preferred"] == {"bend_1.angle": 45.0, "bend_2.angle": 45.0}
+    assert set(parameters["family"]) == {
+        "bend_1.angle",
+        "bend_2.angle",
+        "travel.length",
+        "spool_3.length",
+    }
+    # the travel rounded to the millimetre: every joint within 0.5 mm and 0.1 degrees
+    assert all(c["position_error"] <= 0.5 for c in report["constraints"])
+    assert all(c["angle_error"] <= 0.1 for c in report["constraints"])
+    assert parameters["within_tolerance"] and report["iterations"] <= 40
+    assert "chose bend_1.angle 45°, bend_2.angle 45° (preferred)" in output
     assert "cut list:" in output and "travel: pipe NPS 4 sch 40, cut" in output
     for name in ("cutlist.csv", "bom.csv", "pipeline.pcf", "assembly.glb"):
         assert (tmp_path / "out" / name).is_file()

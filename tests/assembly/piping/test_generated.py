@@ -103,6 +103,25 @@ twist = 0
 """
 
 
+def test_a_fixed_part_with_supply_is_bought(tmp_path):
+    spec = tmp_path / "run.toml"
+    spec.write_text(RUN.replace("fixed = true", "fixed = true\nsupply = true"))
+    status, out, err = assemble("run", spec, "-o", tmp_path / "out")
+    assert status == 0, out + err
+    with open(tmp_path / "out" / "bom.csv") as stream:
+        bom = list(csv.DictReader(stream))
+    assert ("pipe", "40", "1", "300.0") in {
+        (b["kind"], b["schedule"], b["count"], b["total_length"]) for b in bom
+    }
+
+
+def test_supply_is_for_a_part_of_a_kind(tmp_path):
+    spec = tmp_path / "run.toml"
+    spec.write_text('[parts.a]\nmesh = "a.stl"\nsupply = true\n')
+    status, out, err = assemble("check", spec)
+    assert status == 2 and "parts.a.supply" in err, err
+
+
 def test_a_run_of_made_parts_writes_its_cut_list_and_bill_of_materials(tmp_path):
     spec = tmp_path / "run.toml"
     spec.write_text(RUN.replace('schedule = "80"', "schedule = 80"))  # a number reads as its digits
@@ -112,20 +131,21 @@ def test_a_run_of_made_parts_writes_its_cut_list_and_bill_of_materials(tmp_path)
     np.testing.assert_allclose(np.asarray(poses["run"])[:3, 3], [76.2, 0.0, 376.2], atol=1e-6)
     with open(tmp_path / "out" / "cutlist.csv") as stream:
         rows = list(csv.DictReader(stream))
-    assert [(r["part"], r["kind"], r["schedule"], r["cut_length"], r["angle"]) for r in rows] == [
-        ("base", "pipe", "40", "300.0", ""),
-        ("bend", "elbow", "40", "", "90.0"),
-        ("run", "pipe", "80", "420.5", ""),
+    # the fixed base is in place already: it is in the PCF, not to cut or buy
+    columns = ("part", "kind", "schedule", "cut_length", "angle", "radius")
+    assert [tuple(r[c] for c in columns) for r in rows] == [
+        ("bend", "elbow", "40", "", "90.0", "76.2"),
+        ("run", "pipe", "80", "420.5", "", ""),
     ]
     with open(tmp_path / "out" / "bom.csv") as stream:
         bom = list(csv.DictReader(stream))
-    assert {(b["kind"], b["schedule"], b["count"], b["total_length"]) for b in bom} == {
-        ("pipe", "40", "1", "300.0"),
-        ("elbow", "40", "1", ""),
-        ("pipe", "80", "1", "420.5"),
+    columns = ("kind", "schedule", "angle", "radius", "count", "total_length")
+    assert {tuple(b[c] for c in columns) for b in bom} == {
+        ("elbow", "40", "90.0", "76.2", "1", ""),
+        ("pipe", "80", "", "", "1", "420.5"),
     }
     report = json.loads((tmp_path / "out" / "report.json").read_text())
-    assert len(report["parameters"]["cutlist"]) == 3 and len(report["parameters"]["bom"]) == 3
+    assert len(report["parameters"]["cutlist"]) == 2 and len(report["parameters"]["bom"]) == 2
     lines = (tmp_path / "out" / "pipeline.pcf").read_text().splitlines()
     assert lines[:3] == ["ISOGEN-FILES ISOGEN.FLS", "UNITS-BORE MM", "UNITS-CO-ORDS MM"]
     assert [line for line in lines if not line.startswith(" ")][-3:] == ["PIPE", "ELBOW", "PIPE"]

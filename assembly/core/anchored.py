@@ -1,0 +1,70 @@
+"""A problem whose free parameters are pulled toward their starts.
+
+``Anchored`` adds one residual row per free parameter, ``w (q - q_start) / (upper -
+lower)`` (an unbounded parameter's span is its typical size): moving a parameter
+across its whole range costs ``w^2`` of energy (squared length units). Where the
+constraints leave the parameters a family of solutions (two elbow angles that trade
+against a length, say), the anchored problem has one, near the starts; where they fix
+the parameters, it moves its solution by about ``w^2`` over the constraints'
+stiffness, which the exact solve that follows takes back.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+
+from assembly.core.problem import Problem
+from assembly.core.state import State
+
+
+class Anchored:
+    """``problem`` with its free parameters pulled toward their start values by a
+    weight ``weight`` (length units), those of field-fit parts excepted (they take up
+    what the others leave); every other member is the problem's."""
+
+    def __init__(self, problem: Problem, weight: float) -> None:
+        self.problem = problem
+        field_fit = np.array(
+            [problem.parts[i].shape.field_fit for i in problem.parameter_part], dtype=bool
+        )
+        free = problem.parameter_free & ~field_fit
+        self._free = free
+        self._centre = problem.initial_state().parameters[free]
+        span = problem.upper[free] - problem.lower[free]
+        typical = problem.variable_scale()[problem.parameter_column[free]]
+        self._scale = weight / np.where(np.isfinite(span), span, typical)
+        count = int(free.sum())
+        self._pull = sp.csr_matrix(
+            (self._scale, (np.arange(count), problem.parameter_column[free])),
+            shape=(count, problem.size),
+        )
+
+    def __getattr__(self, name: str):
+        return getattr(self.problem, name)
+
+    def _rows(self, state: State) -> np.ndarray:
+        return self._scale * (state.parameters[self._free] - self._centre)
+
+    def evaluate(self, state: State) -> tuple[np.ndarray, sp.csr_matrix]:
+        """The problem's ``(r, J)`` with the pull's rows below."""
+        residual, jacobian = self.problem.evaluate(state)
+        return np.concatenate([residual, self._rows(state)]), sp.vstack(
+            [jacobian, self._pull], format="csr"
+        )
+
+    def residual(self, state: State) -> np.ndarray:
+        """The problem's residual with the pull's rows below."""
+        return np.concatenate([self.problem.residual(state), self._rows(state)])
+
+    def jacobian(self, state: State) -> sp.csr_matrix:
+        """The Jacobian of ``residual``."""
+        return self.evaluate(state)[1]
+
+    def energy(self, state: State) -> float:
+        """``|r|^2`` with the pull."""
+        residual = self.residual(state)
+        return float(residual @ residual)
+
+    def gradient(self, state: State) -> np.ndarray:
+        """``2 J^T r`` with the pull."""
+        residual, jacobian = self.evaluate(state)
+        return 2.0 * (jacobian.T @ residual)

@@ -1,0 +1,139 @@
+"""The continuous solve of a problem with free parameters, and the member of a family
+it takes.
+
+Where the constraints leave the free parameters a family of solutions (two elbow
+angles that trade against the travel and the field-fit length, say), which member a
+solve reaches would depend on where it starts. So the solve is made in two steps: first
+with the parameters pulled toward their starts (``assembly.core.anchored``), then
+exactly from there, which lands on the member near the one nearest the starts (each
+parameter's distance measured across its range), whatever the parts' start poses.
+
+The family is then named: the free parameters that the freedom analysis at the
+continuous solution finds free. Where some of them are angles with ``prefer`` values,
+the members with those angles at preferred values are tried, the nearest to the
+continuous solution first (within the bounds); the first that closes is taken, with
+the preferred angles held. Where none closes, the continuous member is kept.
+"""
+
+import heapq
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from assembly.core.analysis import diagnose
+from assembly.core.anchored import Anchored
+from assembly.core.elimination import NotFactored
+from assembly.core.problem import Problem
+from assembly.solvers import SolveResult, Termination
+from energies.tolerances import ANCHOR_FUNCTION_TOLERANCE
+
+ANCHOR_WEIGHT = 1.0  # length units: the energy of moving a parameter across its range
+MAX_PREFERRED_TRIALS = 16  # members with preferred angles tried, nearest first
+NEAREST_PER_ANGLE = 3  # an angle's preferred values combined, nearest the solution first
+
+Solve = Callable[..., SolveResult]  # (problem, state=None) -> SolveResult
+
+
+@dataclass
+class Member:
+    """The continuous solve's outcome.
+
+    ``problem`` is the problem to round (the preferred angles held in it), ``result``
+    its continuous solution; ``solves`` every solve made, in order. ``family`` names
+    the free parameters that trade against each other at the continuous solution
+    (empty where the constraints fix them); ``preferred`` the angles held at preferred
+    values (``{name: degrees}``, empty where none was taken); ``tried`` the preferred
+    combinations tried that did not close (``[{name: degrees}]``); ``out_of_bounds``
+    whether the family's angles have preferred values, none within the bounds.
+    """
+
+    problem: Problem
+    result: SolveResult
+    solves: list[SolveResult]
+    family: list[str] = field(default_factory=list)
+    preferred: dict[str, float] = field(default_factory=dict)
+    tried: list[dict[str, float]] = field(default_factory=list)
+    out_of_bounds: bool = False  # the family's preferred angles all lie outside the bounds
+
+
+def _closes(result: SolveResult, limit: float) -> bool:
+    return result.termination is Termination.CONVERGED and all(
+        float(r.max(initial=0.0)) <= limit for r in result.residuals
+    )
+
+
+def family_of(problem: Problem, result: SolveResult, tolerance: float) -> list[str]:
+    """The free parameters left free at a solution (``diagnose``), or ``[]`` where its
+    Jacobian cannot be factored."""
+    try:
+        return diagnose(problem, result.state, tolerance).parameters
+    except NotFactored:
+        return []
+
+
+def _family_indices(problem: Problem, family: list[str]) -> list[int]:
+    """The parameter indices of a family's names."""
+    names = {problem.parameter_name(k): int(k) for k in np.flatnonzero(problem.parameter_free)}
+    return [names[name] for name in family]
+
+
+def _candidates(problem: Problem, family: list[str], values: np.ndarray):
+    """``(indices, combinations)``: the family's angles with preferred values within
+    their bounds, and their combinations nearest ``values`` first (radians)."""
+    indices, choices = [], []
+    for k in _family_indices(problem, family):
+        parameter = problem.parameters[k]
+        inside = [v for v in parameter.prefer if parameter.lower <= v <= parameter.upper]
+        if inside:
+            indices.append(k)
+            choices.append(
+                sorted(inside, key=lambda v, k=k: abs(v - values[k]))[:NEAREST_PER_ANGLE]
+            )
+    if not indices:
+        return indices, []
+    combinations = heapq.nsmallest(
+        MAX_PREFERRED_TRIALS,
+        itertools.product(*choices),
+        key=lambda c: float(np.abs(np.subtract(c, values[indices])).sum()),
+    )
+    return indices, combinations
+
+
+def solve_member(problem: Problem, solve: Solve, limit: float, tolerance: float) -> Member:
+    """The continuous solve of ``problem`` (see the module): ``solve(problem, state=...)``
+    makes one solve, ``limit`` is the residual under which a constraint holds and
+    ``tolerance`` the energy tolerance of the freedom analysis."""
+    if not problem.parameter_free.any():
+        result = solve(problem)
+        return Member(problem, result, [result])
+    pulled = solve(Anchored(problem, ANCHOR_WEIGHT), function_tolerance=ANCHOR_FUNCTION_TOLERANCE)
+    result = solve(problem, state=pulled.state)
+    member = Member(problem, result, [pulled, result])
+    if result.termination is Termination.TIME_LIMIT or not _closes(result, limit):
+        return member
+    member.family = family_of(problem, result, tolerance)
+    indices, combinations = _candidates(problem, member.family, result.state.parameters)
+    member.out_of_bounds = not indices and any(
+        problem.parameters[k].prefer for k in _family_indices(problem, member.family)
+    )
+    for combination in combinations:
+        values = result.state.parameters.copy()
+        values[indices] = combination
+        fixed = np.zeros(values.size, dtype=bool)
+        fixed[indices] = True
+        held = problem.with_parameters(values, fixed)
+        trial = solve(held, state=replace(result.state, parameters=values))
+        member.solves.append(trial)
+        shown = {
+            problem.parameter_name(k): problem.parameters[k].shown(v)
+            for k, v in zip(indices, combination, strict=True)
+        }
+        if _closes(trial, limit):
+            member.problem, member.result, member.preferred = held, trial, shown
+            return member
+        member.tried.append(shown)
+        if trial.termination is Termination.TIME_LIMIT:
+            break
+    return member
