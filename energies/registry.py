@@ -132,6 +132,8 @@ def _build_mate(columns, options, count):
 
 
 def _check_mate(values):
+    if values.get("gap", 0.0) < 0:
+        raise Invalid("gap", f"expected a root gap of 0 or more (a length), got {values['gap']:g}")
     if values.get("twist") is not None:
         for side in ("a", "b"):
             if values[side][1][2] is None:

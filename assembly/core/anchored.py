@@ -2,7 +2,10 @@
 
 ``Anchored`` adds one residual row per free parameter, ``w (q - q_start) / (upper -
 lower)`` (an unbounded parameter's span is its typical size): moving a parameter
-across its whole range costs ``w^2`` of energy (squared length units). Where the
+across its whole range costs ``w^2`` of energy (squared length units). A parameter whose
+start is a default (``Parameter.start_given`` false) is pulled by
+``DEFAULT_START_SHARE`` of that, so that the starts a user chose decide; a field fit is
+not pulled, since it takes up what the others leave. Where the
 constraints leave the parameters a family of solutions (two elbow angles that trade
 against a length, say), the anchored problem has one, near the starts; where they fix
 the parameters, it moves its solution by about ``w^2`` over the constraints'
@@ -14,6 +17,8 @@ import scipy.sparse as sp
 
 from assembly.core.problem import Problem
 from assembly.core.state import State
+
+DEFAULT_START_SHARE = 0.1  # of the pull, on a parameter whose start is a default
 
 
 class Anchored:
@@ -31,7 +36,9 @@ class Anchored:
         self._centre = problem.initial_state().parameters[free]
         span = problem.upper[free] - problem.lower[free]
         typical = problem.variable_scale()[problem.parameter_column[free]]
-        self._scale = weight / np.where(np.isfinite(span), span, typical)
+        given = np.array([problem.parameters[k].start_given for k in np.flatnonzero(free)])
+        share = np.where(given, 1.0, DEFAULT_START_SHARE)
+        self._scale = weight * share / np.where(np.isfinite(span), span, typical)
         count = int(free.sum())
         self._pull = sp.csr_matrix(
             (self._scale, (np.arange(count), problem.parameter_column[free])),

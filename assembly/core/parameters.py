@@ -32,7 +32,8 @@ class Parameter:
     ``value``, ``lower``, ``upper`` and ``step`` (``None``: never rounded) are in the
     units inside (mm, radians); ``free`` parameters are unknowns within the bounds.
     ``prefer`` holds the values to take where the constraints leave a choice (standard
-    fittings' angles), within the bounds.
+    fittings' angles), within the bounds; ``start_given`` says whether ``value`` is a
+    start the user chose (``False``: a default, the middle of the bounds).
     """
 
     name: str
@@ -43,6 +44,7 @@ class Parameter:
     upper: float = np.inf
     step: float | None = None
     prefer: tuple[float, ...] = ()
+    start_given: bool = True
 
     def shown(self, value: float | None = None) -> float:
         """A value (this one by default) in the unit of the spec."""

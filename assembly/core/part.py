@@ -16,7 +16,7 @@ from assembly.core.limits import MAX_MAGNITUDE, file_problem
 from assembly.core.parameters import Shape
 from energies.implicit import MeshImplicit, merge_close_vertices
 from energies.surfaces import Surface, unit
-from energies.tolerances import DEGENERATE_FACE
+from energies.tolerances import DEGENERATE_FACE, PARALLEL_SINE
 
 _DERIVED: dict[tuple[int, Callable], tuple[weakref.ref, Any]] = {}
 """(id(mesh), build) -> (weak reference to the mesh, what build made of it)"""
@@ -62,9 +62,14 @@ class Port(NamedTuple):
         origin = np.asarray(origin, dtype=float).reshape(3)
         axis = unit(axis, "axis")
         if up is not None:
-            up = np.asarray(up, dtype=float).reshape(3)
-            up = up - (up @ axis) * axis
-            up = unit(up, "up (its part perpendicular to the axis)")
+            written = np.asarray(up, dtype=float).reshape(3)
+            up = written - (written @ axis) * axis
+            if not np.linalg.norm(up) >= PARALLEL_SINE * np.linalg.norm(written):
+                raise ValueError(
+                    f"up {written.tolist()} is parallel to the axis {axis.tolist()}; "
+                    "give an up across it"
+                )
+            up = unit(up, "up")
         return cls(origin, axis, up)
 
 

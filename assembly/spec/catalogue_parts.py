@@ -151,6 +151,7 @@ class CatalogueParts:
             inside(upper),
             None if step is None else inside(step),
             tuple(inside(value) for value in prefer),
+            "start" in table,
         )
 
     def _preferred(self, table, where, name):

@@ -68,3 +68,17 @@ def test_a_slope_with_a_zero_normal_is_refused(tmp_path, spec_file):
     path = spec_file(SLOPE.replace("{grade}", "1.0") + "normal = [0, 0, 0]\n")
     status, _, err = assemble("check", path)
     assert status == 2 and "constraints[1].normal" in err and err.count("\n") == 1
+
+
+def test_a_negative_gap_is_refused(tmp_path, spec_file):
+    status, _, err = assemble("check", spec_file(GAP.replace("gap = 3.2", "gap = -3")))
+    assert status == 2 and "constraints[0].gap" in err and "got -3" in err, err
+    assert err.count("\n") == 1
+
+
+def test_an_up_along_its_axis_is_refused_quoting_what_was_written(tmp_path, spec_file):
+    port = "[parts.base.ports.top]\norigin = [0.0, 0.0, 250.0]\naxis = [0.0, 0.0, 1.0]\n"
+    text = (GAP + port + "up = [0.0, 0.0, 2.0]\n").replace("base.outlet", "base.top")
+    status, _, err = assemble("check", spec_file(text))
+    assert status == 2 and "parts.base.ports.top" in err, err
+    assert "up [0.0, 0.0, 2.0] is parallel to the axis [0.0, 0.0, 1.0]" in err
