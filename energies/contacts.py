@@ -104,8 +104,10 @@ class SurfaceContact:
 
     def errors(self, values: np.ndarray) -> Errors:
         """The gap between the contact points and the angle of the normals' opposition."""
-        position = np.abs(values[:, 0]) if self.on_mesh else norms(values[:, :3])
-        return Errors(position, opposed_angle(values[:, -3:], self.normal_scale))
+        angle = opposed_angle(values[:, -3:], self.normal_scale)
+        if self.on_mesh:
+            return Errors(np.abs(values[:, 0]), angle)
+        return Errors(norms(values[:, :3]), angle, values[:, :3])
 
 
 class FaceOnPlane:

@@ -57,10 +57,13 @@ class Evaluation(NamedTuple):
 
 class Errors(NamedTuple):
     """What ``m`` instances of a term miss by: ``position (m,)`` in length units and
-    ``angle (m,)`` in radians, ``None`` where the term has no such part."""
+    ``angle (m,)`` in radians, ``None`` where the term has no such part; ``offset
+    (m, 3)``, where the position miss is between two points, the world vector from
+    side ``b``'s point (or the target) to side ``a``'s."""
 
     position: np.ndarray | None = None
     angle: np.ndarray | None = None
+    offset: np.ndarray | None = None
 
 
 @runtime_checkable
@@ -117,7 +120,7 @@ class PointToFixed:
 
     def errors(self, values: np.ndarray) -> Errors:
         """The distance between the points."""
-        return Errors(position=norms(values))
+        return Errors(position=norms(values), offset=values)
 
 
 class PointToPoint:
@@ -145,7 +148,7 @@ class PointToPoint:
 
     def errors(self, values: np.ndarray) -> Errors:
         """The distance between the points."""
-        return Errors(position=norms(values))
+        return Errors(position=norms(values), offset=values)
 
 
 class Mate:
@@ -228,7 +231,7 @@ class Mate:
         angle = opposed_angle(values[:, 3:6])
         if self.twisted:
             angle = np.maximum(angle, opposed_angle(values[:, 6:9]))
-        return Errors(position=norms(values[:, :3]), angle=angle)
+        return Errors(position=norms(values[:, :3]), angle=angle, offset=values[:, :3])
 
 
 class Slope:

@@ -46,6 +46,10 @@ CONSTRAINT_TOLERANCE = 1e-10
 as satisfied: hard constraints are enforced exactly, by multipliers, so that this is
 near round-off rather than at the residuals that the energy tolerance allows."""
 
+MISS_WORTH_A_DIRECTION = 1e-3
+"""A constraint's miss (length units) below which the summary gives it no direction:
+round-off, whose direction means nothing."""
+
 FABRICATION_TOLERANCE_MM = 0.5
 """What a fitter takes up at a joint by default (mm between the ports' origins): a
 rounded route that misses by no more closes (``[solver] fabrication_tolerance``)."""

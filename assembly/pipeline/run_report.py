@@ -31,15 +31,16 @@ def constraint_report(
     fabrication: Fabrication | None = None,
 ) -> list[dict]:
     """A table per constraint of the spec: its type, sides, largest residual, and where
-    its kind has them, what it misses by: ``position_error`` (the spec's length units)
-    and ``angle_error`` (degrees), from ``problem.instance_errors``. It is
+    its kind has them, what it misses by: ``position_error`` (the spec's length units),
+    ``position_offset`` (its world vector from side ``b`` to side ``a``) and
+    ``angle_error`` (degrees), from ``problem.instance_errors``. It is
     ``satisfied`` where its residual is within ``limit``, or, for a rounded route
     (``fabrication`` given), where it misses by no more than the fitter takes up."""
     out = []
     worst = placement.residuals(residuals).tolist()
-    positions, angles = placement.errors(errors)
-    for constraint, residual, position, angle in zip(
-        spec.constraints, worst, positions, angles, strict=True
+    positions, angles, offsets = placement.errors(errors)
+    for constraint, residual, position, angle, offset in zip(
+        spec.constraints, worst, positions, angles, offsets, strict=True
     ):
         entry = {"type": constraint.type}
         for key in SIDES:
@@ -51,6 +52,8 @@ def constraint_report(
         entry.update(residual=residual, satisfied=bool(satisfied))
         if position is not None:
             entry["position_error"] = position
+        if offset is not None:
+            entry["position_offset"] = offset
         if angle is not None:
             entry["angle_error"] = float(np.degrees(angle))
         if constraint.hard:
@@ -186,7 +189,6 @@ def parameter_report(rounding: Rounding, rows: list[dict]) -> dict:
         "family": rounding.member.family,
         "preferred": rounding.member.preferred,
         "tried": rounding.member.tried,
-        "prefer_out_of_bounds": rounding.member.out_of_bounds,
         "misfit": None if misfit is None else misfit.length,
         "misfit_angle": None if misfit is None else float(np.degrees(misfit.angle)),
         "within_tolerance": rounding.within,

@@ -1,11 +1,15 @@
 """The summary lines of ``run`` and ``check``, and the pictures' labels, from a report."""
 
+import numpy as np
+
 from assembly.core.analysis import Finding
 from assembly.pipeline.summary import LISTED, listed, plural
 from assembly.spec.building import Placement
 from assembly.spec.reading import Spec
+from energies.tolerances import MISS_WORTH_A_DIRECTION
 
 SIDES = ("a", "b", "point", "surface", "part", "target")  # the keys naming a constraint's sides
+AXIS_COSINE = 0.9  # a miss this close to an axis is said to be along it
 NEAREST = "took the member nearest the starts"  # of a family where no preferred angle is taken
 
 
@@ -58,10 +62,30 @@ def amount_missed(constraint: dict, units: str | None) -> str | None:
     where it has them."""
     parts = []
     if "position_error" in constraint:
-        parts.append(f"{constraint['position_error']:.3g} {units or 'length units'}")
+        along = direction(constraint.get("position_offset"))
+        parts.append(
+            f"{constraint['position_error']:.3g} {units or 'length units'}"
+            + (f" along {along}" if along else "")
+        )
     if "angle_error" in constraint:
         parts.append(f"{constraint['angle_error']:.3g}°")
     return " and ".join(parts) or None
+
+
+def direction(offset: list | None) -> str | None:
+    """A miss's direction in words: ``+x`` where it is within about 25° of an axis,
+    else the unit vector; ``None`` where there is no miss to speak of."""
+    if offset is None:
+        return None
+    vector = np.asarray(offset, dtype=float)
+    length = float(np.linalg.norm(vector))
+    if not length > MISS_WORTH_A_DIRECTION:
+        return None
+    unit = vector / length
+    k = int(np.argmax(np.abs(unit)))
+    if abs(unit[k]) >= AXIS_COSINE:
+        return f"{'+-'[int(unit[k] < 0)]}{'xyz'[k]}"
+    return "(" + ", ".join(f"{v:.2f}" for v in unit) + ")"
 
 
 def freedom_lines(report: dict) -> list[str]:
@@ -104,17 +128,16 @@ def parameter_lines(
     rounding, and where the route ``fits``, the cut list as ``cutlist.csv`` gives it."""
     unit = units or "mm"
     lines = family_lines(parameters)
-    missed = ""
-    if worst is not None and not worst["satisfied"]:
+    held = [
+        f"{e['parameter']} is at its {e['bound']}, {shown(e['bound_value'], e['unit'])}"
+        for e in parameters["solved"]
+        if e["bound"]
+    ]
+    if held and worst is not None and not worst["satisfied"]:
         amount = amount_missed(worst, unit)
         if amount is not None:
-            missed = f"; the route misses {worst.get('b') or worst.get('a')} by {amount}"
-    for entry in parameters["solved"]:
-        if entry["bound"]:
-            lines.append(
-                f"{entry['parameter']} is at its {entry['bound']}, "
-                f"{entry['bound_value']:g} {entry['unit']}{missed}"
-            )
+            held[-1] += f"; the route misses {worst.get('b') or worst.get('a')} by {amount}"
+    lines += held
     misfit = parameters["misfit"]
     if misfit is not None:
         rounded = f"{misfit:.2g} {unit} and {parameters['misfit_angle']:.2g}°"
@@ -135,6 +158,11 @@ def parameter_lines(
     if fits:
         lines += cut_lines(parameters["cutlist"])
     return lines
+
+
+def shown(value: float, unit: str) -> str:
+    """A parameter's value with its unit: ``10°``, ``50 mm``."""
+    return f"{value:g}°" if unit == "deg" else f"{value:g} {unit}"
 
 
 def cut_lines(rows: list[dict]) -> list[str]:
@@ -167,8 +195,6 @@ def family_lines(parameters: dict) -> list[str]:
     if parameters.get("tried"):
         tried = plural(len(parameters["tried"]), "combination")
         return [f"{trade}; no preferred angle closes it ({tried} tried), {NEAREST}"]
-    if parameters.get("prefer_out_of_bounds"):
-        return [f"{trade}; no preferred angle lies within the bounds, {NEAREST}"]
     hint = " (prefer = [45.0] on an angle chooses one)" if angles else ""
     return [f"{trade}; {NEAREST}{hint}"]
 
@@ -178,15 +204,15 @@ def _joined(names: list[str]) -> str:
 
 
 def cut(row: dict) -> str:
-    """A cut list row's cut as ``cutlist.csv`` gives it: a pipe's length, an elbow's
+    """A cut list row's cut as ``cutlist.csv`` writes it: a pipe's length, an elbow's
     angle."""
     if row["kind"] != "pipe":
-        return f"{row['angle']:g}°"
-    text = f"cut {row['cut_length']:g} mm"
+        return f"{row['angle']}°"
+    text = f"cut {row['cut_length']} mm"
     if row["field_fit"]:
         text += ", field fit"
-    elif f"{row['length']:g}" != f"{row['cut_length']:g}":
-        text += f" (solved {row['length']:g})"
+    elif row["cut_length"] != row["length"]:
+        text += f" (solved {row['length']})"
     return text
 
 

@@ -45,8 +45,7 @@ class Member:
     the free parameters that trade against each other at the continuous solution
     (empty where the constraints fix them); ``preferred`` the angles held at preferred
     values (``{name: degrees}``, empty where none was taken); ``tried`` the preferred
-    combinations tried that did not close (``[{name: degrees}]``); ``out_of_bounds``
-    whether the family's angles have preferred values, none within the bounds.
+    combinations tried that did not close (``[{name: degrees}]``).
     """
 
     problem: Problem
@@ -55,7 +54,6 @@ class Member:
     family: list[str] = field(default_factory=list)
     preferred: dict[str, float] = field(default_factory=dict)
     tried: list[dict[str, float]] = field(default_factory=list)
-    out_of_bounds: bool = False  # the family's preferred angles all lie outside the bounds
 
 
 def _closes(result: SolveResult, limit: float) -> bool:
@@ -115,9 +113,6 @@ def solve_member(problem: Problem, solve: Solve, limit: float, tolerance: float)
         return member
     member.family = family_of(problem, result, tolerance)
     indices, combinations = _candidates(problem, member.family, result.state.parameters)
-    member.out_of_bounds = not indices and any(
-        problem.parameters[k].prefer for k in _family_indices(problem, member.family)
-    )
     for combination in combinations:
         values = result.state.parameters.copy()
         values[indices] = combination

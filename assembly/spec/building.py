@@ -44,22 +44,32 @@ class Placement:
                 np.maximum.at(out, owners, values)
         return out
 
-    def errors(self, errors: list) -> tuple[list, list]:
-        """``(position, angle)``, each ``(C,)`` with ``None`` where a constraint's term
-        has no such part: the largest instance error of each constraint (length units,
-        radians), from ``problem.instance_errors``: one ``Errors`` per binding."""
+    def errors(self, errors: list) -> tuple[list, list, list]:
+        """``(position, angle, offset)``, each ``(C,)`` with ``None`` where a
+        constraint's term has no such part: the largest instance error of each
+        constraint (length units, radians) and the world offset ``(3,)`` of its worst
+        instance, from ``problem.instance_errors``: one ``Errors`` per binding."""
         count = len(self.binding)
-        out = []
-        for part in ("position", "angle"):
-            largest = np.zeros(count)
-            given = np.zeros(count, dtype=bool)
-            for k, found in enumerate(errors):
+        largest = {"position": np.zeros(count), "angle": np.zeros(count)}
+        given = {"position": np.zeros(count, bool), "angle": np.zeros(count, bool)}
+        offsets: list = [None] * count
+        for k, found in enumerate(errors):
+            owners = np.asarray(self.constraint_of[k])
+            for part in largest:
                 values = getattr(found, part)
                 if values is not None and values.size:
-                    np.maximum.at(largest, self.constraint_of[k], values)
-                    given[self.constraint_of[k]] = True
-            out.append([float(v) if g else None for v, g in zip(largest, given, strict=True)])
-        return out[0], out[1]
+                    np.maximum.at(largest[part], owners, values)
+                    given[part][owners] = True
+            if found.offset is not None and found.position is not None and owners.size:
+                worst = np.lexsort((found.position, owners))  # by owner, largest last
+                last = worst[np.r_[owners[worst][1:] != owners[worst][:-1], True]]
+                for instance in last:
+                    offsets[int(owners[instance])] = found.offset[instance].tolist()
+        position, angle = (
+            [float(v) if g else None for v, g in zip(largest[p], given[p], strict=True)]
+            for p in ("position", "angle")
+        )
+        return position, angle, offsets
 
 
 def _option_key(value):

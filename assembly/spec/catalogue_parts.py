@@ -117,6 +117,11 @@ class CatalogueParts:
         ``FREE_DEFAULTS``), in the units inside."""
         check = self.check
         check.keys(table, {"free", "min", "max", "step", "start", "prefer"}, where)
+        if "prefer" in table and table.get("free") is not True:
+            check.fail(
+                f"{where}.prefer",
+                "prefer is for a free angle: add free = true (a fixed angle is a number)",
+            )
         if table.get("free") is not True:
             check.fail(
                 where,
@@ -140,7 +145,7 @@ class CatalogueParts:
         start = check.number(table.get("start", (lower + upper) / 2.0), f"{where}.start")
         if not lower <= start <= upper:
             check.fail(f"{where}.start", f"the start {start} lies outside min and max")
-        prefer = self._preferred(table, where, name)
+        prefer = self._preferred(table, where, name, lower, upper)
         unit, inside = ("mm", float) if name == "length" else ("deg", math.radians)
         return Parameter(
             name,
@@ -154,9 +159,8 @@ class CatalogueParts:
             "start" in table,
         )
 
-    def _preferred(self, table, where, name):
-        """The ``prefer`` list of a free angle table (degrees; those outside min and max
-        are never taken)."""
+    def _preferred(self, table, where, name, lower, upper):
+        """The ``prefer`` list of a free angle table (degrees, each within min and max)."""
         if "prefer" not in table:
             return []
         check = self.check
@@ -165,4 +169,14 @@ class CatalogueParts:
         values = table["prefer"]
         if not isinstance(values, list) or not values:
             check.fail(f"{where}.prefer", f"expected a list of degrees, got {show(values)}")
-        return [check.number(value, f"{where}.prefer[{i}]") for i, value in enumerate(values)]
+        out = []
+        for i, value in enumerate(values):
+            value = check.number(value, f"{where}.prefer[{i}]")
+            if not lower <= value <= upper:
+                check.fail(
+                    f"{where}.prefer[{i}]",
+                    f"the preferred angle {value:g} lies outside min = {lower:g} and "
+                    f"max = {upper:g} degrees",
+                )
+            out.append(value)
+        return out

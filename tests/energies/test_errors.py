@@ -45,6 +45,7 @@ def test_a_mate_misses_by_its_gap_and_the_turn_of_its_axes(tilt):
     term = Mate([[0.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]], [[0.0, 0.0, 0.0]], [[0.0, 0.0, -1.0]])
     found = errors(term, [IDENTITY, pose((np.radians(tilt), 0.0, 0.0), (0.0, 2.0, 0.0))])
     assert found.position == pytest.approx([2.0])
+    np.testing.assert_allclose(found.offset, [[0.0, -2.0, 0.0]])  # from b's origin to a's
     assert np.degrees(found.angle) == pytest.approx([tilt])
 
 

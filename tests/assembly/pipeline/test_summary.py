@@ -62,3 +62,19 @@ def test_lists_are_cut_at_the_listed_count():
     names = [f"p{k}" for k in range(LISTED + 2)]
     assert listed(names).endswith(f"p{LISTED - 1} ...") and listed(names[:2]) == "p0, p1"
     assert plural(1, "mate") == "1 mate" and plural(2, "mate") == "2 mates"
+
+
+def test_a_miss_is_told_along_the_axis_it_is_near_and_in_units():
+    from assembly.pipeline.run_summary import direction, miss
+
+    assert direction([0.0, -23.4, 0.5]) == "-y"
+    assert direction([3.0, 4.0, 0.0]) == "(0.60, 0.80, 0.00)"
+    assert direction([1e-6, 0.0, 0.0]) is None and direction(None) is None
+    entry = {
+        "residual": 1.0,
+        "position_error": 23.4,
+        "position_offset": [23.4, 0, 0],
+        "angle_error": 0.5,
+    }
+    assert miss(entry, "mm") == "misses by 23.4 mm along +x and 0.5°"
+    assert miss({"residual": 2e-3}, "mm") == "residual 2.00e-03"

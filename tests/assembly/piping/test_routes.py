@@ -94,7 +94,7 @@ b = "vessel_nozzle.inlet"
 FREE = ("spool_1", "bend_1", "travel", "bend_2", "spool_2")
 
 
-def offset(angle="{ free = true, min = 10.0, max = 80.0, start = 45.0, prefer = [45.0, 90.0] }"):
+def offset(angle="{ free = true, min = 10.0, max = 90.0, start = 45.0, prefer = [45.0, 90.0] }"):
     return OFFSET.replace("{angle}", angle)
 
 
@@ -144,15 +144,19 @@ def test_a_blank_rolling_offset_takes_standard_45_degree_elbows(tmp_path):
 
 
 def test_bounds_that_exclude_every_preferred_angle_keep_the_member_near_the_starts(tmp_path):
-    angle = "{ free = true, min = 50.0, max = 80.0, start = 60.0, prefer = [45.0, 90.0] }"
-    status, output, report = run(tmp_path, offset(angle))
+    # at 45 degrees the travel is 1225 mm, at 30 degrees longer: a 1100 mm most excludes both
+    angle = "{ free = true, min = 10.0, max = 80.0, start = 45.0, prefer = [45.0, 30.0] }"
+    text = offset(angle).replace("max = 4000.0, step = 1.0", "max = 1100.0, step = 1.0")
+    status, output, report = run(tmp_path, text)
     assert status == 0 and report["status"] == "converged", output
     parameters = report["parameters"]
-    assert parameters["preferred"] == {} and parameters["prefer_out_of_bounds"]
-    assert "bend_1.angle" in parameters["family"] and "travel.length" in parameters["family"]
-    assert "no preferred angle lies within the bounds, took the member nearest the starts" in output
-    angle_1 = solved(report)["bend_1.angle"]["solved"]
-    assert 50.0 <= angle_1 <= 80.0 and angle_1 == pytest.approx(60.0, abs=5.0)
+    assert parameters["preferred"] == {}
+    assert {"bend_1.angle": 45.0, "bend_2.angle": 45.0} in parameters["tried"]
+    assert "bend_1.angle" in parameters["family"] and "spool_2.length" in parameters["family"]
+    assert "no preferred angle closes it (" in output
+    assert "took the member nearest the starts" in output
+    values = solved(report)
+    assert values["travel.length"]["cut"] <= 1100.0 and values["bend_1.angle"]["solved"] > 45.0
 
 
 def test_without_prefer_the_family_is_named_and_its_member_is_near_the_starts(tmp_path):
@@ -204,14 +208,15 @@ def test_a_route_that_cannot_close_says_by_how_much_and_writes_no_cut_list(tmp_p
         ("{ free = true, prefer = 45.0 }", "prefer", "expected a list of degrees"),
         ("{ free = true, prefer = [] }", "prefer", "expected a list of degrees"),
         ('{ free = true, prefer = ["45"] }', "prefer[0]", "expected a number"),
-        ("{ prefer = [45.0] }", "angle", "a table here is a free parameter"),
+        ("{ prefer = [45.0] }", "prefer", "prefer is for a free angle: add free = true"),
+        ("{ free = true, max = 80.0, prefer = [45.0, 90.0] }", "prefer[1]", "outside min = 1"),
     ],
 )
 def test_a_bad_prefer_is_one_line_naming_it(tmp_path, angle, where, what):
     spec = tmp_path / "bad.toml"
     spec.write_text(offset(angle))
     status, out, err = assemble("check", spec)
-    assert status == 2 and f"parts.bend_1.angle{'.' + where if where != 'angle' else ''}" in err
+    assert status == 2 and f"parts.bend_1.angle.{where}:" in err
     assert what in err and err.count("\n") == 1, err
 
 
@@ -225,3 +230,18 @@ def test_prefer_is_for_an_angle(tmp_path):
     )
     status, out, err = assemble("check", spec)
     assert status == 2 and "parts.travel.length.prefer" in err and "free angle" in err, err
+
+
+def test_a_failed_route_leaves_no_cut_list_of_an_earlier_run_in_its_folder(tmp_path):
+    status, output, _ = run(tmp_path, offset())
+    assert status == 0 and (tmp_path / "offset" / "cutlist.csv").exists(), output
+    text = offset().replace("position = [2500.0, 800.0, 600.0]", "position = [400.0, 800.0, 600.0]")
+    status, output, report = run(tmp_path, text)
+    assert status == 1, output
+    assert sorted(p.name for p in (tmp_path / "offset").iterdir()) == [
+        "assembly.glb",
+        "poses.json",
+        "report.json",
+    ]
+    # the miss, in millimetres and degrees, once, after the bounds held
+    assert output.count("the route misses vessel_nozzle.inlet by") == 1
