@@ -101,9 +101,9 @@ def _constraint(check, problem, path, entry, where):
         if not isinstance(entry["mesh"], str):
             check.fail(f"{where}.mesh", "expected a file name")
         mesh_path = path.parent / entry["mesh"]
-        problem = file_problem(mesh_path)
-        if problem:
-            check.fail(f"{where}.mesh", f"{problem}: {shown_path(entry['mesh'])}")
+        unreadable = file_problem(mesh_path)
+        if unreadable:
+            check.fail(f"{where}.mesh", f"{unreadable}: {shown_path(entry['mesh'])}")
         try:
             mesh = load_mesh(mesh_path)
         except Exception as error:  # trimesh raises many kinds on a corrupt file

@@ -333,3 +333,22 @@ def test_a_search_stops_at_its_time_limit_with_its_best_path(tmp_path):
     assert "spacetime: time_limit" in out and "stopped at the time limit of 0.0001 s" in out
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["status"] == "time_limit" and (tmp_path / "out" / "trajectory.csv").is_file()
+
+
+def test_a_mesh_obstacle_in_a_spec_is_flown_around(tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box(extents=(0.2, 0.6, 0.6))
+    box.apply_translation([0.5, 0.0, 0.0])
+    box.export(tmp_path / "wall.stl")
+    spec = tmp_path / "wall.toml"
+    spec.write_text(
+        SPEC + '[[constraints]]\ntype = "avoid_mesh"\nmesh = "wall.stl"\nmargin = 0.02\n'
+    )
+    status, out, err = assemble("spacetime", spec, "-o", tmp_path / "out")
+    assert status == 0, out + err
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["status"] == "converged"
+    rows = np.loadtxt(tmp_path / "out" / "trajectory.csv", delimiter=",", skiprows=1)
+    inside = np.all(np.abs(rows[:, 1:4] - [0.5, 0.0, 0.0]) < [0.1, 0.3, 0.3], axis=1)
+    assert not inside.any()  # no sample in the wall
