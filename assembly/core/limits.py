@@ -14,6 +14,7 @@ MAX_NESTING = 64  # arrays and tables within each other in a spec
 MAX_SAMPLES = 1_000_000  # points sampled or fitted, per part or scan
 MIN_SAMPLES = 100  # points fitted: fewer sit on any surface, and cannot tell parts apart
 MAX_ITERATIONS = 1_000_000  # of any minimizer
+MAX_STEPS = 1e12  # multiples of a free parameter's step within its bounds
 MAX_TIME_SAMPLES = 10_000  # of a spacetime trajectory
 GLOBAL_SECONDS = 20.0  # the time limit of nlopt's global algorithms where none is given
 

@@ -31,7 +31,7 @@ from assembly.pipeline.failures import failure
 from assembly.pipeline.jobs import PIPELINES, outcome_of
 from assembly.pipeline.options import checked_positive
 from assembly.pipeline.progress import SILENT, Progress, steps
-from assembly.pipeline.summary import LISTED, Summary
+from assembly.pipeline.summary import LISTED, Summary, plural
 from assembly.spec.checker import Checker, read_toml, show
 from assembly.spec.kinds import check_kind
 
@@ -112,16 +112,24 @@ def run_job(job: dict, base: str, out: str) -> dict:
 
 
 def recorded_records(results: Path) -> list[dict]:
-    """The records in ``results.jsonl``, the first of each job (a torn line is none)."""
+    """The records in ``results.jsonl``, the first of each job; a line that is not a
+    record (torn by a killed batch, or without a job's name and exit status) is none,
+    and its job runs again."""
     if not results.is_file():
         return []
     out, seen = [], set()
-    for line in results.read_text().splitlines():
+    for line in results.read_text(errors="replace").splitlines():
         try:
             record = json.loads(line)
-            name = record["job"]
-        except (ValueError, KeyError, TypeError):
+        except ValueError:
             continue
+        if not (
+            isinstance(record, dict)
+            and isinstance(record.get("job"), str)
+            and isinstance(record.get("exit"), int)
+        ):
+            continue
+        name = record["job"]
         if name not in seen:
             seen.add(name)
             out.append(record)
@@ -183,6 +191,8 @@ def run_batch(
     except OSError as error:
         raise InputError(out, "-o", error.strerror or str(error)) from None
     results = out / "results.jsonl"
+    if results.exists() and not results.is_file():
+        raise InputError(results, "-o", "results.jsonl is not a file; move it out of the way")
     done = recorded(results)
     pending = [job for job in jobs if job["name"] not in done]
     records: list[dict] = []
@@ -240,7 +250,7 @@ def run_manifest(
     failed = [r["job"] for r in everything if r["exit"] != 0]
     status = Status.FAILED if failed else Status.FINISHED
     lines = [
-        f"batch {manifest}: {len(records)} jobs run, {len(jobs) - len(records)} done "
+        f"batch {manifest}: {plural(len(records), 'job')} run, {len(jobs) - len(records)} done "
         f"before, {len(failed)} of {len(everything)} failed"
         + (": " + ", ".join(failed[:LISTED]) if failed else "")
     ]

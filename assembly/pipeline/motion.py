@@ -19,7 +19,7 @@ from assembly.io.readback import read_poses, read_report, read_scene_parts
 from assembly.io.reports import report_json
 from assembly.pipeline import pictures
 from assembly.pipeline.options import checked_positive, checked_seconds
-from assembly.pipeline.outputs import written
+from assembly.pipeline.outputs import check_output, written
 from assembly.pipeline.prepare import prepare
 from assembly.pipeline.progress import SILENT, Progress, stage, steps
 from assembly.pipeline.run import solve
@@ -122,6 +122,8 @@ def fly_in(
     if floor is not None and not np.isfinite(floor):
         raise InputError(source, "--floor", f"expected a finite height, got {floor}")
     seconds = checked_seconds(source, max_seconds)
+    if output is not None:
+        check_output(output)
     began = time.perf_counter()
     if source.is_dir():
         assembled = solved_folder(source, from_layout)

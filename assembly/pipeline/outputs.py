@@ -1,12 +1,26 @@
 """Writing a command's output folder: every file made first, then the folder cleared of
 an earlier run's files and each written whole. A folder that cannot be one is bad input."""
 
+import os
 from collections.abc import Mapping
 from pathlib import Path
 
 from assembly.core.errors import InputError
 from assembly.io.atomic import write_atomic
 from assembly.io.folders import FolderBusy, fresh_folder
+
+
+def check_output(path: str | Path) -> None:
+    """Refuse an output folder that cannot be one (a file, below a file, in a folder
+    that cannot be written) before any work is done: an ``InputError``."""
+    folder = Path(path)
+    for above in (folder, *folder.parents):
+        if above.exists():
+            if not above.is_dir():
+                raise InputError(path, "-o", f"{above} is a file, not a folder")
+            if not os.access(above, os.W_OK | os.X_OK):
+                raise InputError(path, "-o", f"cannot write in {above}")
+            return
 
 
 def output_folder(path: str | Path) -> Path:

@@ -15,7 +15,7 @@ from assembly.core.status import Status
 from assembly.io.gltf import glb_bytes
 from assembly.io.reports import poses_json, report_json
 from assembly.pipeline import pictures
-from assembly.pipeline.outputs import written
+from assembly.pipeline.outputs import check_output, written
 from assembly.pipeline.prepare import Prepared, fabrication, prepare, solver_options
 from assembly.pipeline.progress import SILENT, Progress, iterations, stage
 from assembly.pipeline.run_report import parameter_report, parameter_status, run_report
@@ -93,6 +93,8 @@ def run_spec(
 ) -> RunOutcome:
     """Solve a spec and report it; where ``output`` is given, write its folder (and with
     ``render``/``animate`` its picture and animation, parts named with ``labels``)."""
+    if output is not None:
+        check_output(output)
     prepared = prepare(spec_path, method, snap, progress)
     solved = solve(prepared, max_seconds, progress)
     spec, problem, result = prepared.spec, solved.problem, solved.result

@@ -14,6 +14,7 @@ import math
 
 import trimesh
 
+from assembly.core.limits import MAX_STEPS
 from assembly.core.parameters import Parameter, Shape
 from assembly.piping.generated import make, shape_of
 from assembly.spec.checker import Checker, show
@@ -140,6 +141,13 @@ class CatalogueParts:
         step = table.get("step")
         if step is not None:
             step = check.number(step, f"{where}.step", positive=True)
+            reach = max(abs(lower), abs(upper))
+            if not reach / step <= MAX_STEPS:
+                check.fail(
+                    f"{where}.step",
+                    f"a step of {step:g} is too fine for bounds up to {reach:g} "
+                    f"(at most {MAX_STEPS:.0e} steps)",
+                )
             if math.floor(upper / step) * step < lower:
                 check.fail(f"{where}.step", f"no multiple of {step} lies between min and max")
         start = check.number(table.get("start", (lower + upper) / 2.0), f"{where}.start")

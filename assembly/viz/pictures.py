@@ -64,9 +64,12 @@ def has_display() -> bool:
 
 
 def _pyvista():
+    """pyvista, imported with Ctrl-C held: VTK's native modules, interrupted as they
+    load, can end the process in a segmentation fault."""
     if not has_display():
         os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
-    import pyvista
+    with held_interrupts():
+        import pyvista
 
     pyvista.OFF_SCREEN = not has_display()
     return pyvista

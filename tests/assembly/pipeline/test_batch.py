@@ -99,7 +99,9 @@ def test_a_killed_batch_resumes_and_redoes_only_the_unfinished_jobs(tmp_path):
     assert 2 <= len(before) < len(jobs)
     status, stdout, err = assemble("batch", path, "-o", out, "--workers", "1")
     assert status == 0, stdout + err
-    assert f"{len(jobs) - len(before)} jobs run, {len(before)} done before" in stdout
+    assert (
+        f"{len(jobs) - len(before)} job" in stdout and f"run, {len(before)} done before" in stdout
+    )
     lines = [json.loads(line) for line in results.read_text().splitlines() if line.startswith("{")]
     names = [line["job"] for line in lines if "job" in line]
     assert sorted(set(names)) == sorted(name for name, _, _ in jobs)
@@ -201,3 +203,27 @@ def test_a_job_runs_its_pipeline_in_place_printing_nothing(
     bad = run_job({**job, "args": [spec.name, "--nope"]}, str(tmp_path), str(tmp_path / "batch"))
     assert bad["exit"] == 2 and "unrecognized arguments: --nope" in bad["error"]
     assert capsys.readouterr() == ("", "")
+
+
+def test_a_results_file_with_lines_that_are_no_records_reruns_their_jobs(tmp_path):
+    spec = chain_spec(tmp_path)
+    path = manifest(tmp_path, [("chain", "run", [spec.name])])
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.jsonl").write_text('{"job": "chain", "status": "converged"}\n[1, 2]\n"x"\n')
+    status, stdout, err = assemble("batch", path, "-o", out, "--workers", "1")
+    assert status == 0, stdout + err
+    assert "1 job run" in stdout, stdout
+    lines = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    ran = [line for line in lines if isinstance(line, dict) and "exit" in line]
+    assert [(line["job"], line["exit"]) for line in ran] == [("chain", 0)]
+
+
+def test_a_results_file_that_is_a_folder_is_refused_before_any_job_runs(tmp_path):
+    spec = chain_spec(tmp_path)
+    path = manifest(tmp_path, [("chain", "run", [spec.name])])
+    out = tmp_path / "out"
+    (out / "results.jsonl").mkdir(parents=True)
+    status, stdout, err = assemble("batch", path, "-o", out, "--workers", "1")
+    assert status == 2 and "results.jsonl is not a file" in err and err.count("\n") == 1, err
+    assert sorted(p.name for p in out.iterdir()) == ["results.jsonl"]

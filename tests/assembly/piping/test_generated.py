@@ -196,3 +196,14 @@ def test_bad_parameters_give_one_line(tmp_path, old, new, where):
     spec.write_text(RUN.replace(old, new, 1))
     status, _, err = assemble("check", spec)
     assert status == 2 and err.count("\n") == 1 and f": {where}: " in err, err
+
+
+@pytest.mark.parametrize("step", ["1e-320", "1e-9"])
+def test_a_step_too_fine_for_its_bounds_is_one_line(tmp_path, step):
+    spec = tmp_path / "fine.toml"
+    spec.write_text(
+        f'[parts.p]\nkind = "pipe"\nsize = "2"\nlength = {{ free = true, step = {step} }}\n'
+    )
+    status, out, err = assemble("check", spec)
+    assert status == 2 and "parts.p.length.step" in err and "too fine" in err, err
+    assert err.count("\n") == 1
