@@ -15,7 +15,10 @@ MAX_SAMPLES = 1_000_000  # points sampled or fitted, per part or scan
 MIN_SAMPLES = 100  # points fitted: fewer sit on any surface, and cannot tell parts apart
 MAX_ITERATIONS = 1_000_000  # of any minimizer
 MAX_STEPS = 1e12  # multiples of a free parameter's step within its bounds
-MAX_TIME_SAMPLES = 10_000  # of a spacetime trajectory
+MAX_EXPLODE = (
+    100.0  # motion's start distance, in part sizes: farther, a path's samples swamp memory
+)
+MAX_TIME_SAMPLES = 200_000  # of a flight: past it, round-off (eps / h^2) fails feasibility
 GLOBAL_SECONDS = 20.0  # the time limit of nlopt's global algorithms where none is given
 
 _OS_PROBLEMS: dict[int | None, str] = {

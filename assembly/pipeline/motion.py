@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from assembly.core.errors import InputError
+from assembly.core.limits import MAX_EXPLODE
 from assembly.core.part import Part
 from assembly.core.status import Status, time_limit_message
 from assembly.dynamics.motion.files import motion_csv, motion_glb, motion_report
@@ -119,6 +120,10 @@ def fly_in(
     where ``output`` is given, write its folder (and with ``render`` ``motion.gif``)."""
     source = Path(source)
     checked_positive(source, "--explode", explode)
+    if explode > MAX_EXPLODE:
+        raise InputError(
+            source, "--explode", f"expected at most {MAX_EXPLODE:g} part sizes, got {explode:g}"
+        )
     if floor is not None and not np.isfinite(floor):
         raise InputError(source, "--floor", f"expected a finite height, got {floor}")
     seconds = checked_seconds(source, max_seconds)

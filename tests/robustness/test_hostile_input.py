@@ -320,8 +320,8 @@ def test_view_of_a_damaged_output_folder_gives_one_line(tmp_path, spec_file, dam
     assert status == 2 and err.count("\n") == 1 and err.startswith("error: "), err
 
 
-@pytest.mark.parametrize(("samples", "shown"), [("10000000", "10,000,000"), ("10001", "10,001")])
-def test_a_flight_past_ten_thousand_samples_is_refused(tmp_path, samples, shown):
+@pytest.mark.parametrize(("samples", "shown"), [("10000000", "10,000,000"), ("200001", "200,001")])
+def test_a_flight_past_two_hundred_thousand_samples_is_refused(tmp_path, samples, shown):
     text = (
         (MESHES / "flight_obstacles.toml")
         .read_text()
@@ -330,7 +330,7 @@ def test_a_flight_past_ten_thousand_samples_is_refused(tmp_path, samples, shown)
     (tmp_path / "flight.toml").write_text(text)
     status, err = run_in_process(["spacetime", tmp_path / "flight.toml", "-o", tmp_path / "out"])
     assert status == 2, err
-    assert f"time.samples: expected at most 10,000 in size, got {shown}" in err, err
+    assert f"time.samples: expected at most 200,000 in size, got {shown}" in err, err
     assert not (tmp_path / "out").exists()
 
 
@@ -341,3 +341,20 @@ def test_motion_of_a_run_folder_into_that_folder_is_refused(tmp_path, spec_file)
     status, err = run_in_process(["motion", tmp_path / "out", "-o", tmp_path / "out"])
     assert status == 2 and "would overwrite this input" in err, err
     assert (tmp_path / "out" / "poses.json").read_bytes() == before
+
+
+def test_a_sample_count_past_the_limit_is_one_line(tmp_path, spec_file):
+    spec = spec_file(
+        CHAIN
+        + '[[constraints]]\ntype = "no_penetration"\na = "spool"\nb = "base"\nsamples = 10000000\n'
+    )
+    status, out, err = assemble("check", spec, timeout=30)
+    assert status == 2 and "samples: expected at most 1,000,000" in err and err.count("\n") == 1
+
+
+def test_a_start_distance_past_the_limit_is_one_line(tmp_path, spec_file):
+    status, out, err = assemble(
+        "motion", spec_file(CHAIN), "--explode", "1e6", "--no-render", "-o", tmp_path / "m"
+    )
+    assert status == 2 and "--explode: expected at most 100" in err and err.count("\n") == 1
+    assert not (tmp_path / "m").exists()

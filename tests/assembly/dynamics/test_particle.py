@@ -352,3 +352,13 @@ def test_a_mesh_obstacle_in_a_spec_is_flown_around(tmp_path):
     rows = np.loadtxt(tmp_path / "out" / "trajectory.csv", delimiter=",", skiprows=1)
     inside = np.all(np.abs(rows[:, 1:4] - [0.5, 0.0, 0.0]) < [0.1, 0.3, 0.3], axis=1)
     assert not inside.any()  # no sample in the wall
+
+
+def test_a_flight_of_a_hundred_thousand_samples_is_taken_and_solved(tmp_path):
+    spec = tmp_path / "long.toml"
+    spec.write_text(SPEC.replace("samples = 41", "samples = 100000"))
+    status, out, err = assemble("spacetime", spec, "-o", tmp_path / "out")
+    assert status == 0 and "converged" in out and "100000 samples" in out, out + err
+    spec.write_text(SPEC.replace("samples = 41", "samples = 200001"))
+    status, out, err = assemble("spacetime", spec, "-o", tmp_path / "refused")
+    assert status == 2 and "time.samples" in err and "200,000" in err, err
