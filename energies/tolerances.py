@@ -335,6 +335,11 @@ FEASIBLE_VIOLATION = 1e-8
 """Largest constraint violation (length units) of a trajectory that counts as feasible
 among the starts of an obstacle problem."""
 
+DYNAMICS_ROUNDOFF = 2e-15
+"""The round-off of a converged flight's dynamics, as a share of ``m |x| / h^2``: about
+8 ulps of a double, for the second difference of three positions each exact to the last
+bit, with the force's and the weight's ulps besides."""
+
 DYNAMICS_VIOLATION = 1e-6
 """Largest violation of a trajectory's dynamics, as a share of the particle's weight
 ``m |g|``, for its flight to count as feasible: far above the round-off of a converged

@@ -18,7 +18,7 @@ MAX_STEPS = 1e12  # multiples of a free parameter's step within its bounds
 MAX_EXPLODE = (
     100.0  # motion's start distance, in part sizes: farther, a path's samples swamp memory
 )
-MAX_TIME_SAMPLES = 200_000  # of a flight: past it, round-off (eps / h^2) fails feasibility
+MAX_TIME_SAMPLES = 1_000_000  # of a flight (0.6 GB and 7 s for a rest-to-rest one)
 GLOBAL_SECONDS = 20.0  # the time limit of nlopt's global algorithms where none is given
 
 _OS_PROBLEMS: dict[int | None, str] = {

@@ -17,7 +17,7 @@ from assembly.pipeline.options import checked_iterations, checked_seconds
 from assembly.pipeline.outputs import written
 from assembly.pipeline.progress import SILENT, Progress, frames
 from assembly.pipeline.summary import Summary
-from energies.tolerances import DYNAMICS_VIOLATION, FEASIBLE_VIOLATION
+from energies.tolerances import DYNAMICS_ROUNDOFF, DYNAMICS_VIOLATION, FEASIBLE_VIOLATION
 
 DEFAULT_ITERATIONS = 50  # of the SQP
 
@@ -32,11 +32,20 @@ class FlightOutcome:
 def flight_status(problem: Particle, trajectory: Trajectory) -> Status:
     """``time_limit`` where the search stopped at its time limit, else ``infeasible``
     where a constraint or the dynamics are violated (beyond ``FEASIBLE_VIOLATION``, and
-    ``DYNAMICS_VIOLATION`` of the weight), else ``converged`` where the SQP stopped by its
-    step rule, else ``max_iterations``."""
+    ``DYNAMICS_VIOLATION`` of the weight or the dynamics' round-off, whichever is
+    larger), else ``converged`` where the SQP stopped by its step rule, else
+    ``max_iterations``.
+
+    The dynamics ``m (x_{i+1} - 2 x_i + x_{i-1}) / h^2`` of positions that are exact to
+    the last bit still err by ``DYNAMICS_ROUNDOFF`` of ``m |x| / h^2``: the round-off of
+    a converged flight, which at a small step (many samples) passes a share of the
+    weight."""
     g = float(np.linalg.norm(problem.gravity)) or 1.0
+    h = problem.step
+    reach = float(np.abs(trajectory.x).max(initial=0.0))
+    roundoff = DYNAMICS_ROUNDOFF * problem.mass * reach / h**2
     feasible = trajectory.constraint_violation <= FEASIBLE_VIOLATION and (
-        trajectory.dynamics_violation <= DYNAMICS_VIOLATION * problem.mass * g
+        trajectory.dynamics_violation <= max(DYNAMICS_VIOLATION * problem.mass * g, roundoff)
     )
     if trajectory.time_limited:
         return Status.TIME_LIMIT

@@ -320,8 +320,10 @@ def test_view_of_a_damaged_output_folder_gives_one_line(tmp_path, spec_file, dam
     assert status == 2 and err.count("\n") == 1 and err.startswith("error: "), err
 
 
-@pytest.mark.parametrize(("samples", "shown"), [("10000000", "10,000,000"), ("200001", "200,001")])
-def test_a_flight_past_two_hundred_thousand_samples_is_refused(tmp_path, samples, shown):
+@pytest.mark.parametrize(
+    ("samples", "shown"), [("10000000", "10,000,000"), ("1000001", "1,000,001")]
+)
+def test_a_flight_past_a_million_samples_is_refused(tmp_path, samples, shown):
     text = (
         (MESHES / "flight_obstacles.toml")
         .read_text()
@@ -330,7 +332,7 @@ def test_a_flight_past_two_hundred_thousand_samples_is_refused(tmp_path, samples
     (tmp_path / "flight.toml").write_text(text)
     status, err = run_in_process(["spacetime", tmp_path / "flight.toml", "-o", tmp_path / "out"])
     assert status == 2, err
-    assert f"time.samples: expected at most 200,000 in size, got {shown}" in err, err
+    assert f"time.samples: expected at most 1,000,000 in size, got {shown}" in err, err
     assert not (tmp_path / "out").exists()
 
 

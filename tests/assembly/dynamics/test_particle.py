@@ -359,6 +359,6 @@ def test_a_flight_of_a_hundred_thousand_samples_is_taken_and_solved(tmp_path):
     spec.write_text(SPEC.replace("samples = 41", "samples = 100000"))
     status, out, err = assemble("spacetime", spec, "-o", tmp_path / "out")
     assert status == 0 and "converged" in out and "100000 samples" in out, out + err
-    spec.write_text(SPEC.replace("samples = 41", "samples = 200001"))
+    spec.write_text(SPEC.replace("samples = 41", "samples = 1000001"))
     status, out, err = assemble("spacetime", spec, "-o", tmp_path / "refused")
-    assert status == 2 and "time.samples" in err and "200,000" in err, err
+    assert status == 2 and "time.samples" in err and "1,000,000" in err, err

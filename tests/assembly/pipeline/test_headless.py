@@ -86,3 +86,16 @@ def test_steps_are_told_with_their_time_once_the_stage_is_slow(monkeypatch):
     tell("screened 1 of 3 parts")
     tell("fitted elbow_90")
     assert kept.lines == ["fitted elbow_90: 2.0 s"]
+
+
+def test_a_flight_exact_to_its_round_off_is_feasible_however_fine_its_step():
+    from assembly.core.status import Status
+    from assembly.dynamics.particle import Particle, solve
+    from assembly.pipeline.flight import flight_status
+
+    problem = Particle(samples=500_000)
+    problem.positions += [(0.0, np.zeros(3)), (1.0, np.array([1.0, 0.0, 0.0]))]
+    problem.velocities += [(0.0, np.zeros(3)), (1.0, np.zeros(3))]
+    trajectory = solve(problem)
+    assert trajectory.dynamics_violation > 1e-6 * 9.81  # round-off of 1 / h^2 = 2.5e11
+    assert flight_status(problem, trajectory) is Status.CONVERGED
