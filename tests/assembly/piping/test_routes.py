@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from assembly.cli import main as cli
 from tests.helpers import assemble
 
 # an NPS 6 rolling offset: the pump's nozzle at the origin heading +x, the vessel's inlet
@@ -174,8 +175,11 @@ def test_without_prefer_the_family_is_named_and_its_member_is_near_the_starts(tm
 def test_from_random_starts_at_least_nine_in_ten_reach_the_same_route(tmp_path):
     text = offset("{ free = true, min = 10.0, max = 80.0, start = 45.0 }")
     answers = []
-    for seed in range(10):
-        status, output, report = run(tmp_path, with_poses(text, seed), f"start_{seed}")
+    for seed in range(10):  # in this process: the command as `assemble run` runs it
+        spec = tmp_path / f"start_{seed}.toml"
+        spec.write_text(with_poses(text, seed))
+        status = cli.main(["run", str(spec), "-o", str(tmp_path / f"start_{seed}")])
+        report = json.loads((tmp_path / f"start_{seed}" / "report.json").read_text())
         if status == 0 and report["status"] == "converged":
             values = solved(report)
             answers.append((values["bend_1.angle"]["solved"], values["travel.length"]["solved"]))
