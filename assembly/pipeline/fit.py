@@ -15,7 +15,7 @@ from assembly.fitting.fit import MIN_INLIERS, FitResult, fit
 from assembly.fitting.scans import Cloud, load_surface
 from assembly.io.reports import poses_json, report_json
 from assembly.pipeline.options import checked_samples, checked_seconds
-from assembly.pipeline.outputs import written
+from assembly.pipeline.outputs import check_output, written
 from assembly.pipeline.progress import SILENT, Progress, frames, steps
 from assembly.pipeline.summary import Summary
 from assembly.solvers import get_solver, time_limit
@@ -90,6 +90,8 @@ def fit_files(
 ) -> FitOutcome:
     """Fit the part of ``part_path`` onto the target of ``target_path``; where ``output``
     is given, write its folder (``render``: ``fit.png``, ``animate``: ``fit.gif``)."""
+    if output is not None:
+        check_output(output)
     moving, fixed, implicit = fit_surfaces(part_path, target_path)
     try:
         get_solver(method)

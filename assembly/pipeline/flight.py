@@ -14,7 +14,7 @@ from assembly.dynamics.particle import Particle, Trajectory, solve, solve_best
 from assembly.dynamics.particle_spec import load_spacetime
 from assembly.io.reports import report_json
 from assembly.pipeline.options import checked_iterations, checked_seconds
-from assembly.pipeline.outputs import written
+from assembly.pipeline.outputs import check_output, written
 from assembly.pipeline.progress import SILENT, Progress, frames
 from assembly.pipeline.summary import Summary
 from energies.tolerances import DYNAMICS_ROUNDOFF, DYNAMICS_VIOLATION, FEASIBLE_VIOLATION
@@ -80,6 +80,8 @@ def fly(
 ) -> FlightOutcome:
     """Solve a spacetime spec; where ``output`` is given, write its folder (``render``:
     ``trajectory.png`` and ``forces.png``, ``animate``: ``trajectory.gif``)."""
+    if output is not None:
+        check_output(output)
     problem = load_spacetime(spec_path)
     checked_iterations(spec_path, max_iterations)
     seconds = checked_seconds(spec_path, max_seconds)

@@ -9,7 +9,7 @@ from assembly.fitting.scans import Cloud
 from assembly.io.reports import report_json
 from assembly.pipeline.fit import surface_file
 from assembly.pipeline.options import checked_positive, checked_samples
-from assembly.pipeline.outputs import written
+from assembly.pipeline.outputs import check_output, written
 from assembly.pipeline.progress import SILENT, Progress, steps
 from assembly.pipeline.summary import Summary
 
@@ -36,6 +36,8 @@ def identify_scan(
     TOML manifest); ``identified`` where one part fits it best, else ``ambiguous`` or
     ``unknown``. The ``k`` best are reported."""
     checked_positive(scan_path, "-k", k)
+    if output is not None:
+        check_output(output)
     scan = surface_file(scan_path)
     points = scan.points if isinstance(scan, Cloud) else None
     checked_samples(scan_path, samples, points)

@@ -117,12 +117,18 @@ def test_an_output_folder_that_cannot_be_written_gives_one_line(tmp_path, spec_f
     assert (tmp_path / "taken").read_text() == "a file\n"
 
 
-@pytest.mark.parametrize("command", ["run", "motion"])
+@pytest.mark.parametrize("command", ["run", "motion", "fit", "spacetime", "identify"])
 def test_an_output_folder_below_a_file_is_refused_before_any_solve(tmp_path, spec_file, command):
     spec = spec_file(CHAIN)
     (tmp_path / "taken").write_text("a file\n")
-    extra = ["--no-render"] if command == "motion" else []
-    status, out, err = assemble(command, spec, "-o", tmp_path / "taken" / "out", *extra)
+    arguments = {
+        "run": [spec],
+        "motion": [spec, "--no-render"],
+        "fit": [MESHES / "elbow_90.stl", MESHES / "elbow_90.stl"],
+        "spacetime": [MESHES / "flight_obstacles.toml"],
+        "identify": [MESHES / "elbow_45.stl", MESHES],
+    }[command]
+    status, out, err = assemble(command, *arguments, "-o", tmp_path / "taken" / "out")
     assert status == 2 and out == "" and err.count("\n") == 1, out + err
     assert "taken is a file, not a folder" in err
 
