@@ -89,9 +89,9 @@ ACCELERATION_STEP = 0.1
 is taken by a finite difference (the geodesic acceleration)."""
 
 MAX_ACCELERATION = 0.75
-"""The largest geodesic acceleration (``2 |a| / |step|``, scaled units) that
-``newton`` adds to a step; a larger one means the step leaves the region where the
-residuals are near quadratic, and the step goes without it."""
+"""The largest geodesic acceleration ``|a|`` that ``newton`` adds (as ``a / 2``) to a
+step ``delta``, as a share of ``|delta|`` (scaled units); a larger one means the step
+leaves the region where the residuals are near quadratic, and the step goes without it."""
 
 MAX_TURN = 0.25
 """The largest turn (radians, about 14 degrees) of any angle in one ``newton`` step: a

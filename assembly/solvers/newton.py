@@ -25,6 +25,13 @@ residuals are far from linear; a Gauss-Newton step that turns a chain of parts b
 large angle at once lands them on a bound or on a far branch of a loop, where a
 shorter one follows the loop's closure.
 
+Each step also takes its geodesic acceleration (Transtrum and Sethna): ``a`` from the
+same factored system with the residuals' second derivative along the step (a finite
+difference, one more residual evaluation) on the right, added as ``a / 2`` where it is
+small beside the step and lowers the energy. In a curved valley (a chain of parts
+turning together, where the rotations make every pose's step second order in the
+others) it follows the curve that the plain step cuts.
+
 Unknowns with bounds (free parameters) are projected: the retraction clips them, and
 an unknown at a bound that the step would cross is held there for the iteration (its
 column of ``J`` dropped), so that the others settle with it at the bound.
