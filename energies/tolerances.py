@@ -75,6 +75,13 @@ INITIAL_DAMPING = 1e-4
 """The damping a Levenberg-Marquardt run starts with, relative to Marquardt's diagonal
 ``D``: small enough that the first steps are nearly Gauss-Newton's."""
 
+LEAST_DAMPING = 1e-16
+"""The least damping of ``sqp``'s step toward the hard constraints, relative to
+Marquardt's diagonal: the freedoms a singular solution holds only to second order have
+curvature of the order of the violation, which a larger floor would outweigh and slow;
+the quasi-definite system it keeps nonsingular is solved with partial pivoting where
+its diagonal pivots cancel."""
+
 MIN_DAMPING = 1e-8
 """The least damping factor ``mu`` of ``newton`` and ``sqp`` (whose damping is ``mu |r|
 / |r_0|``): the residual's own decrease takes the damping further down."""

@@ -80,7 +80,7 @@ class NloptSolver:
     """``nlopt:<ALGORITHM>``, e.g. ``nlopt:LD_LBFGS`` or ``nlopt:LD_SLSQP``."""
 
     takes_hard = True
-    options: Options = {"max_evaluations": None, "bounds": None}
+    options: Options = {"max_evaluations": None, "bounds": None, "segment_evaluations": 20}
 
     def __init__(self, algorithm: str) -> None:
         if algorithm not in algorithm_names():
@@ -126,8 +126,21 @@ class NloptSolver:
         escapes = 0
         seconds = options["max_seconds"]
         deadline = None if seconds is None else start_time + seconds
+        budget = self._budget(problem, options)
+        segment = budget
+        if getattr(problem, "has_hard", False):
+            sample = cast(ConstrainedProblem, problem).constraints(state, jacobian=False)
+            if sample.equality.size:
+                segment = options["segment_evaluations"]
         while True:
-            best, termination, message = self._optimize(counted, best, history, options, deadline)
+            limit = min(segment, budget)
+            before = best
+            best, termination, message, used = self._optimize(
+                counted, best, history, options, limit, deadline
+            )
+            budget -= used
+            if used >= limit and budget > 0 and best is not before:
+                continue  # a segment ended while improving: on, in a chart at its best
             if termination not in LEAVABLE or escapes >= options["max_escapes"]:
                 break
             moved = escape(counted, best.state, rng)
@@ -151,11 +164,12 @@ class NloptSolver:
             history,
         )
 
-    def _optimize(self, problem, start, history, options, deadline=None):
-        """One nlopt run from ``start``, ended by ``deadline`` (``time.perf_counter``
-        seconds) where one is given: ``(best iterate, termination, message)``."""
+    def _optimize(self, problem, start, history, options, limit, deadline=None):
+        """One nlopt run from ``start`` of at most ``limit`` evaluations, ended by
+        ``deadline`` (``time.perf_counter`` seconds) where one is given: ``(best
+        iterate, termination, message, evaluations)``."""
         if deadline is not None and time.perf_counter() >= deadline:
-            return start, *past_time_limit(options)
+            return start, *past_time_limit(options), 0
         n = problem.size
         scale = problem.variable_scale()
         cache = {np.zeros(n).tobytes(): (start, problem.retraction_jacobian(np.zeros(n)))}
@@ -203,7 +217,7 @@ class NloptSolver:
         opt = nlopt.opt(getattr(nlopt, self.algorithm), n)
         running.append(opt)
         opt.set_min_objective(objective)
-        self._configure(opt, problem, start.state, options)
+        self._configure(opt, problem, start.state, options, limit)
         if deadline is not None:
             opt.set_maxtime(max(deadline - time.perf_counter(), LEAST_SECONDS))
         if getattr(problem, "has_hard", False):
@@ -229,19 +243,25 @@ class NloptSolver:
             termination = Termination.FAILED
         finally:
             running.clear()
+        used = opt.get_numevals()
         if stop["reason"] is not None:
             termination, message = stop["reason"]
         if termination in (Termination.STOPPED, Termination.TIME_LIMIT):
-            return best["iterate"], termination, message
+            return best["iterate"], termination, message, used
         termination, message = stalled(problem, best["iterate"], termination, message, options)
-        return best["iterate"], termination, message
+        return best["iterate"], termination, message, used
 
-    def _configure(self, opt, problem, state, options):
+    def _budget(self, problem, options):
+        """The evaluations a solve may spend: ``max_evaluations``, or by default two per
+        iteration (twenty per unknown without derivatives)."""
         limit = options["max_evaluations"]
         if limit is None:
             per_iteration = 20 * problem.size if self.derivative_free else 2
             limit = options["max_iterations"] * per_iteration
-        opt.set_maxeval(int(limit))
+        return int(limit)
+
+    def _configure(self, opt, problem, state, options, limit):
+        opt.set_maxeval(max(int(limit), 1))
         opt.set_ftol_abs(options["tolerance"] * NLOPT_ENERGY_SHARE)
         opt.set_xtol_abs(options["step_tolerance"])
         if not getattr(problem, "has_hard", False):

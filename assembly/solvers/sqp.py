@@ -1,15 +1,22 @@
 """Sequential quadratic programming: hard constraints by Lagrange multipliers.
 
 Minimize the soft energy ``E(x)`` subject to ``c_eq(x) = 0`` and ``c_in(x) >= 0``. Each
-iteration solves the quadratic program of the Gauss-Newton model,
+iteration takes a composite step (after Byrd and Omojokun). The normal step
+(``normal_step``) is a Levenberg-Marquardt step toward the linearized constraints, so
+that rows that are redundant, lose rank at the solution or cannot be met to first order
+(a mate started exactly flipped) give a least-squares step instead of a singular or
+inconsistent system. The tangential step then solves the quadratic program of the
+Gauss-Newton model about it,
 
-    min_d  g^T d + 1/2 d^T H d   subject to   c_eq + A_eq d = 0,  c_in + A_in d >= 0,
+    min_t  g^T (d + t) + 1/2 (d + t)^T H (d + t)   subject to   A_eq t = 0,
+           c_in + A_in (d + t) >= min(0, c_in + A_in d),
 
-with ``H = 2 J^T J``, by a primal-dual active set over the inequalities (``solve_qp``,
-which the spacetime module shares with its own Hessian), each change one sparse KKT
-solve (``solve_kkt``). The step is taken by backtracking on the exact L1 merit function
-``E + rho (|c_eq|_1 + |min(0, c_in)|_1)``. Bounds of the unknowns (free parameters)
-join the inequalities of the QP.
+with ``H = 2 J^T J``, which ``t = 0`` satisfies: consistent however the rows depend on
+each other. It is solved by a primal-dual active set over the inequalities
+(``solve_qp``, which the spacetime module shares with its own Hessian), each change one
+sparse KKT solve (``solve_kkt``). The step is taken by backtracking on the exact L1
+merit function ``E + rho (|c_eq|_1 + |min(0, c_in)|_1)``. Bounds of the unknowns (free
+parameters) join the inequalities.
 
 ``solve_kkt`` regularizes the KKT matrix to the quasi-definite
 ``[[H + E1, A^T], [A, -e2 I]]`` (``E1`` diagonal: each entry a small fraction of its
@@ -34,10 +41,13 @@ from assembly.solvers.newton import marquardt_scaling
 from assembly.solvers.protocols import Options, State
 from assembly.solvers.result import Termination
 from energies.tolerances import (
+    ACCELERATION_STEP,
     ARMIJO,
     DEPENDENT,
     INITIAL_DAMPING,
     KKT_REGULARIZATION,
+    LEAST_DAMPING,
+    MAX_ACCELERATION,
     MIN_DAMPING,
     NO_CURVATURE,
     PENALTY_MARGIN,
@@ -172,7 +182,12 @@ def _band_order(jacobian):
 
 
 def _factor(matrix, order, symmetric):
-    """A factorization with ``solve``: band LU in ``order`` where given, else SuperLU."""
+    """A factorization with ``solve``: band LU in ``order`` where given, else SuperLU.
+
+    A ``symmetric`` matrix (quasi-definite) is factored on its diagonal first, in a
+    symmetric order; where round-off cancels a pivot to zero (a tiny regularization
+    beside rows of order one), with partial pivoting instead.
+    """
     if order is not None:
         try:
             return BandedLU(matrix, order)
@@ -180,12 +195,15 @@ def _factor(matrix, order, symmetric):
             pass
     matrix = sp.csc_matrix(matrix)
     if symmetric:
-        return spla.splu(
-            matrix,
-            permc_spec="MMD_AT_PLUS_A",
-            diag_pivot_thresh=0.0,
-            options={"SymmetricMode": True},
-        )
+        try:
+            return spla.splu(
+                matrix,
+                permc_spec="MMD_AT_PLUS_A",
+                diag_pivot_thresh=0.0,
+                options={"SymmetricMode": True},
+            )
+        except RuntimeError:  # a pivot lost to cancellation: partial pivoting is stable
+            pass
     return spla.splu(matrix, permc_spec="COLAMD")
 
 
@@ -349,16 +367,29 @@ def independent_rows(
 def _constraints_of(problem, iterate):
     """The hard constraints at an iterate, with the bounds of its unknowns where it has any."""
     constraints = iterate.memory.get("constraints") or Constraints.none(problem.size)
-    if not hasattr(problem, "bound_constraints"):
+    return _with_bounds(problem, iterate.state, constraints)
+
+
+def _values_at(problem, state):
+    """The hard constraints' and bounds' values at a state, without Jacobians."""
+    return _with_bounds(problem, state, problem.constraints(state, jacobian=False))
+
+
+def _with_bounds(problem, state, constraints):
+    """``constraints`` with the bounds of the unknowns after their inequalities."""
+    if not hasattr(problem, "bound_constraints") or not problem.parameter_free.any():
         return constraints
-    bounds = problem.bound_constraints(iterate.state)
+    bounds = problem.bound_constraints(state)
     if not bounds.inequality.size:
         return constraints
+    jacobian = constraints.inequality_jacobian
+    if jacobian is not None:
+        jacobian = sp.vstack([jacobian, bounds.inequality_jacobian], format="csr")
     return Constraints(
         constraints.equality,
         constraints.equality_jacobian,
         np.concatenate([constraints.inequality, bounds.inequality]),
-        sp.vstack([constraints.inequality_jacobian, bounds.inequality_jacobian], format="csr"),
+        jacobian,
     )
 
 
@@ -377,7 +408,8 @@ class SQP:
     function falls by more than three quarters of what the model predicts (never below
     ``min_damping``) and grows by 4 where it falls by less than a quarter or the step was
     shortened, so that long chains of soft terms take damped Gauss-Newton steps instead
-    of overshooting.
+    of overshooting. The normal step is damped by ``mu |c|_1 / |c_0|_1`` alike, ``c_0``
+    the first violation it met.
     """
 
     name = "sqp"
@@ -405,15 +437,24 @@ class SQP:
         mu = iterate.memory["damping"]
         lam = mu * np.sqrt(iterate.energy) / iterate.memory["start_norm"]
         hessian = 2.0 * (normal + sp.diags(lam * marquardt_scaling(problem, normal)))
-        metric = problem.variable_scale() ** -2.0
-        step, mu_eq, mu_in, _ = solve_qp(
-            hessian, soft_gradient, constraints, options["regularization"], metric=metric
+        violation = l1_violation(constraints)
+        start_violation = iterate.memory.get("start_violation") or violation
+        toward = normal_step(
+            problem, iterate, constraints, mu * violation / max(start_violation, TINY)
         )
+        step, mu_eq, mu_in, _ = solve_qp(
+            hessian,
+            soft_gradient + hessian @ toward,
+            _tangential(constraints, toward),
+            options["regularization"],
+            metric=problem.variable_scale() ** -2.0,
+        )
+        step = step + toward
         largest = max(np.abs(mu_eq).max(initial=0.0), np.abs(mu_in).max(initial=0.0))
         penalty = max(iterate.memory["penalty"], 2.0 * largest + PENALTY_MARGIN)
-        violation = l1_violation(constraints)
         merit = iterate.energy + penalty * violation
-        slope = min(float(soft_gradient @ step) - penalty * violation, 0.0)
+        reduction = violation - l1_violation(_linearized(constraints, step))
+        slope = min(float(soft_gradient @ step) - penalty * reduction, 0.0)
 
         def merit_at(delta):
             state = problem.retract(iterate.state, delta)
@@ -431,8 +472,8 @@ class SQP:
             accepted = new_merit <= merit + ARMIJO * alpha * slope and np.isfinite(new_merit)
         else:
             raise Stop(Termination.SMALL_STEP, "the merit function found no decrease")
-        predicted = -float(soft_gradient @ step + 0.5 * step @ (hessian @ step)) + penalty * (
-            violation - l1_violation(_linearized(constraints, step))
+        predicted = (
+            -float(soft_gradient @ step + 0.5 * step @ (hessian @ step)) + penalty * reduction
         )
         gain = (merit - new_merit) / predicted if predicted > 0 else 0.0
         if alpha < 1.0 or gain < 0.25:
@@ -452,8 +493,77 @@ class SQP:
             multipliers=(mu_eq, mu_in),
             damping=mu,
             start_norm=iterate.memory["start_norm"],
+            start_violation=start_violation,
         )
         return candidate
+
+
+def normal_step(
+    problem: Counted, iterate: Iterate, constraints: Constraints, damping: float
+) -> np.ndarray:
+    """``(n,)`` the damped Gauss-Newton step toward the hard constraints, with its
+    geodesic acceleration where that leaves less violation.
+
+    The least ``|c + A d|^2 + damping d^T D d`` over the equalities and the violated
+    inequalities, with ``newton``'s Marquardt scaling ``D`` of ``A^T A`` and ``damping``
+    relative to ``D``, shrinking with the violation: a Levenberg-Marquardt step, zero
+    rather than a singular solve where the rows' linearization cannot reduce the
+    violation (a mate started exactly flipped), and the least-squares step where rows
+    are redundant (a mate's axis rows: three for two freedoms). Solved as the
+    quasi-definite system ``[[damping D, A^T], [A, -I]] (d, y) = (0, -c)``. Where the
+    solution is singular (freedoms the rows hold only to second order, as in a planar
+    loop of mates without twist) such a step halves the distance each time; the
+    acceleration ``a / 2`` from ``c''`` along ``d`` (as ``newton``'s) shortens that.
+    """
+    violated = constraints.inequality < 0
+    values = np.concatenate([constraints.equality, constraints.inequality[violated]])
+    if not values.any():
+        return np.zeros(problem.size)
+    rows = sp.vstack(
+        [constraints.equality_jacobian, constraints.inequality_jacobian[violated]], format="csr"
+    )
+    scaling = marquardt_scaling(problem, (rows.T @ rows).tocsr())
+    lam = max(damping, LEAST_DAMPING)
+    system = sp.bmat(
+        [[sp.diags(lam * scaling), rows.T], [rows, -sp.identity(values.size)]], format="csc"
+    )
+    factor = _factor(system, None, symmetric=True)
+    padding = np.zeros(problem.size)
+
+    def solve(rhs):
+        return factor.solve(np.concatenate([padding, -rhs]))[: problem.size]
+
+    step = solve(values)
+    h = ACCELERATION_STEP
+    ahead = _violated_rows(_values_at(problem, problem.retract(iterate.state, h * step)), violated)
+    second = (2.0 / h) * ((ahead - values) / h - rows @ step)
+    acceleration = 0.5 * solve(second)
+    size = float(np.linalg.norm(step / problem.variable_scale()))
+    if not np.all(np.isfinite(acceleration)) or not size:
+        return step
+    if np.linalg.norm(acceleration / problem.variable_scale()) > MAX_ACCELERATION * size:
+        return step
+    plain = _values_at(problem, problem.retract(iterate.state, step))
+    faster = _values_at(problem, problem.retract(iterate.state, step + acceleration))
+    return step + acceleration if l1_violation(faster) < l1_violation(plain) else step
+
+
+def _violated_rows(constraints, violated):
+    """The equalities' values and those of the inequalities ``violated`` marks."""
+    return np.concatenate([constraints.equality, constraints.inequality[violated]])
+
+
+def _tangential(constraints, toward):
+    """The QP's constraints on a step ``t`` taken after the normal step ``toward``: the
+    equalities' linearization kept where ``toward`` left it (``A_eq t = 0``), and each
+    inequality kept satisfied, or no more violated than ``toward`` left it."""
+    after = constraints.inequality + constraints.inequality_jacobian @ toward
+    return Constraints(
+        np.zeros(constraints.equality.size),
+        constraints.equality_jacobian,
+        np.maximum(after, 0.0),
+        constraints.inequality_jacobian,
+    )
 
 
 def _linearized(constraints, step):

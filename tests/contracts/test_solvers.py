@@ -148,6 +148,19 @@ def test_a_mate_started_half_a_turn_off_is_left_and_solved():
     assert "stationary start" in result.message
 
 
+@pytest.mark.parametrize("method", ["sqp", "nlopt:LD_SLSQP"])
+def test_a_hard_mate_started_half_a_turn_off_is_left_and_solved(method):
+    # its linearization cannot reduce the violation: the exact KKT matrix is singular
+    a, b = pipe_pair()
+    b.world_from_part = matrix_from_pose(exp([np.pi, 0.0, 0.0]), [0.0, 0.0, 0.0])
+    problem = Problem([a, b])
+    pa, pb = a.ports["out"], b.ports["in"]
+    problem.add(Mate(pa.origin, pa.axis, pb.origin, pb.axis), ("a", "b"), hard=True)
+    result = solve(problem, method, constraint_tolerance=1e-10)
+    assert result.termination is Termination.CONVERGED, result.brief_report()
+    assert result.violation <= 1e-10
+
+
 def test_a_parallel_constraint_started_perpendicular_is_left_and_solved():
     a, b = pipe_pair()
     b.world_from_part = matrix_from_pose(exp([np.pi / 2, 0.0, 0.0]), [2.0, 0.0, 0.0])
@@ -303,3 +316,41 @@ def test_a_global_nlopt_method_stops_at_its_default_time_limit(monkeypatch):
     assert result.termination is Termination.TIME_LIMIT, result.brief_report()
     assert result.message == "stopped at the time limit of 0.5 s"
     assert result.seconds < 2.5
+
+
+def hard_loop(seed):
+    """The rectangular loop without twist, every mate hard, 25° and 0.4 of a length off."""
+    problem, _ = examples.rectangular_loop(
+        perturb_deg=25.0, perturb_length=0.4, seed=seed, twist=False
+    )
+    for binding in problem.bindings:
+        binding.hard = True
+    return problem
+
+
+@pytest.mark.parametrize("method, least", [("sqp", 19), ("nlopt:LD_SLSQP", 17)])
+def test_hard_loops_without_twist_close_from_rough_starts(method, least):
+    # Their axis rows are three for two freedoms and the planar loop holds two freedoms
+    # only to second order: the exact SQP step was singular or far too long (0 of 10
+    # closed, two ended in a singular factorization), and nlopt's equalities projected
+    # on the start's row space lost their rank near the solution (4 of 10).
+    results = [
+        solve(hard_loop(seed), method, max_iterations=300, constraint_tolerance=1e-10)
+        for seed in range(20)
+    ]
+    closed = [r for r in results if r.termination is Termination.CONVERGED]
+    assert len(closed) >= least, [r.brief_report() for r in results]
+    assert all(r.violation <= 1e-10 for r in closed)
+    if method == "sqp":
+        assert max(r.iterations for r in closed) <= 30
+
+
+def test_a_singular_hard_loop_converges_at_better_than_newtons_halving():
+    # At a singular solution a Newton step halves the distance: the violation falls by
+    # 4 an iteration. The normal step's geodesic acceleration makes it at least 6.
+    result = solve(hard_loop(0), "sqp", max_iterations=100, constraint_tolerance=1e-13)
+    assert result.termination is Termination.CONVERGED, result.brief_report()
+    violations = np.array([h.violation for h in result.history])
+    tail = violations[(violations < 1e-4) & (violations > 1e-12)]
+    assert tail.size >= 3
+    assert np.exp(np.mean(np.log(tail[1:] / tail[:-1]))) < 1 / 6

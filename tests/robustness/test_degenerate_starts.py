@@ -41,6 +41,7 @@ hard = {hard}
 type = "point_to_fixed"
 point = "b.inlet"
 target = [200.0, 0.0, 0.0]
+hard = {hard}
 """
 
 MIRRORED = """
@@ -91,3 +92,38 @@ def test_each_method_leaves_an_exactly_stationary_start(tmp_path, spec, method):
         assert moved[2, 2] == pytest.approx(1.0, abs=1e-5)
     if spec is MIRRORED:  # the outlet turns to +x, as twist = 0 places it
         assert moved[0, 0] == pytest.approx(1.0, abs=1e-5)
+
+
+REPEATED = (
+    """
+name = "repeated mate"
+[parts.a]
+mesh = "{pipe}"
+fixed = true
+[parts.b]
+mesh = "{pipe}"
+position = [30.0, 10.0, 120.0]
+rotation = [10.0, 5.0, 0.0]
+"""
+    + 2
+    * """
+[[constraints]]
+type = "mate"
+a = "a.outlet"
+b = "b.inlet"
+twist = 0.0
+hard = true
+"""
+)
+
+
+@pytest.mark.parametrize("method", sorted(HARD))
+def test_a_repeated_hard_constraint_is_named_redundant_and_the_run_converges(tmp_path, method):
+    path = tmp_path / "spec.toml"
+    path.write_text(REPEATED.format(pipe=mesh_path(tmp_path, "pipe_straight_100")))
+    status, out, err = assemble("run", path, "-o", tmp_path / "out", "--method", method)
+    assert status == 0, out + err
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["status"] == "converged"
+    assert report["redundant"] == ["constraints[1] mate"]
+    assert max(c["position_error"] for c in report["constraints"]) < 1e-9
