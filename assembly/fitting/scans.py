@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import trimesh
 
+from assembly.core.limits import MAX_MAGNITUDE
 from assembly.core.part import load_mesh
 from energies.tolerances import LINE_SPREAD, UNIT_NORMAL_SLACK
 
@@ -31,8 +32,8 @@ def load_surface(path: str | Path) -> trimesh.Trimesh | Cloud:
     """A ``trimesh.Trimesh`` where the file holds triangles, else a ``Cloud``, in the
     file's frame and units.
 
-    Raises ValueError with the reason where the file holds neither, or where a
-    coordinate is not finite.
+    Raises ValueError with the reason where the file holds neither, where a coordinate
+    or normal is not finite, or a coordinate is beyond ``MAX_MAGNITUDE``.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -50,6 +51,10 @@ def load_surface(path: str | Path) -> trimesh.Trimesh | Cloud:
         cloud = _columns(_text_rows(path, normals=suffix != ".pts"))
     if not np.isfinite(cloud.points).all():
         raise ValueError("a coordinate is not a finite number")
+    if np.abs(cloud.points).max(initial=0.0) > MAX_MAGNITUDE:
+        raise ValueError(f"a coordinate is beyond {MAX_MAGNITUDE:.0e}")
+    if cloud.normals is not None and not np.isfinite(cloud.normals).all():
+        raise ValueError("a normal is not a finite number")
     if len(cloud.points) < 3:
         raise ValueError(
             f"a point cloud needs 3 points or more, the file holds {len(cloud.points)}"
@@ -63,9 +68,14 @@ def load_surface(path: str | Path) -> trimesh.Trimesh | Cloud:
 def _columns(array):
     """A ``Cloud`` of an ``(n, 3)`` or ``(n, 6)`` array; the last three columns are
     normals only where every row of them is of unit length (else colours, say)."""
-    array = np.asarray(array, dtype=float)
+    array = np.asarray(array)
+    if array.dtype.kind not in "biuf":
+        raise ValueError(f"expected real numbers, the array holds {array.dtype} values")
+    array = array.astype(float)
     if array.ndim != 2 or array.shape[1] not in (3, 6):
         raise ValueError(f"expected rows of 3 or 6 numbers (x y z [nx ny nz]), got {array.shape}")
+    if not np.isfinite(array[:, 3:]).all():
+        raise ValueError("a normal is not a finite number")
     normals = array[:, 3:6] if array.shape[1] == 6 else None
     if normals is not None and not np.allclose(
         np.linalg.norm(normals, axis=1), 1.0, atol=UNIT_NORMAL_SLACK
@@ -106,10 +116,50 @@ def _ply_normals(cloud):
 
 
 def _las(path):
+    _check_las_header(path)
     import laspy
 
     try:
         data = laspy.read(path)
     except Exception as error:  # laspy raises its own kinds for a bad or compressed file
-        raise ValueError(f"cannot read: {error}") from None
+        raise ValueError(str(error)) from None
     return Cloud(np.column_stack([data.x, data.y, data.z]).astype(float))
+
+
+LAS_HEADER = 227  # bytes of the public header block of LAS 1.0 to 1.2
+VLR_HEADER = 54  # bytes of a variable-length record's header
+EVLR_HEADER = 60  # of an extended one (LAS 1.4)
+
+
+def _check_las_header(path):
+    """Refuse a LAS or LAZ file whose public header promises more than the file holds
+    (records, points, offsets past its end): laspy would read such a file for ever.
+    Offsets as the LAS specification (ASPRS, 1.0 to 1.4) places them."""
+    size = path.stat().st_size
+    with open(path, "rb") as file:
+        head = file.read(375)
+    if len(head) < LAS_HEADER or head[:4] != b"LASF":
+        raise ValueError("not a LAS file: no LASF signature and header")
+    minor = head[25]
+    header_size = int.from_bytes(head[94:96], "little")
+    points_at = int.from_bytes(head[96:100], "little")
+    records = int.from_bytes(head[100:104], "little")
+    record_length = int.from_bytes(head[105:107], "little")
+    count = int.from_bytes(head[107:111], "little")
+    if minor >= 4 and len(head) >= 255:
+        count = max(count, int.from_bytes(head[247:255], "little"))
+        evlrs_at = int.from_bytes(head[235:243], "little")
+        evlrs = int.from_bytes(head[243:247], "little")
+        if evlrs and (evlrs_at > size or evlrs * EVLR_HEADER > size - evlrs_at):
+            raise ValueError(f"its header promises {evlrs} extended records the file does not hold")
+    if not LAS_HEADER <= header_size <= points_at <= size:
+        raise ValueError(
+            f"its header places the points at byte {points_at} of a {size}-byte file "
+            f"after a {header_size}-byte header"
+        )
+    if records * VLR_HEADER > points_at - header_size:
+        raise ValueError(f"its header promises {records} records the file does not hold")
+    if path.suffix.lower() == ".las" and count * record_length > size - points_at:
+        raise ValueError(
+            f"its header promises {count} points of {record_length} bytes, more than the file holds"
+        )
