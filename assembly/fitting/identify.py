@@ -55,6 +55,15 @@ def library_of(path: str | Path) -> list[tuple[str, Path]]:
         files = sorted(p for p in path.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
         if not files:
             raise InputError(path, "library", "the folder holds no mesh files")
+        named = {}
+        for file in files:
+            if file.stem in named:
+                raise InputError(
+                    path,
+                    "library",
+                    f"{named[file.stem].name} and {file.name} share the name {file.stem}",
+                )
+            named[file.stem] = file
         return [(p.stem, p) for p in files]
     document = read_toml(path)
     check = Checker(path)
@@ -72,6 +81,12 @@ def library_of(path: str | Path) -> list[tuple[str, Path]]:
         problem = file_problem(mesh)
         if problem:
             check.fail(f"parts[{k}].mesh", f"{problem}: {shown_path(entry['mesh'])}")
+        names = [name for name, _ in out]
+        if entry["name"] in names:
+            check.fail(
+                f"parts[{k}].name",
+                f"{entry['name']!r} names parts[{names.index(entry['name'])}] already",
+            )
         out.append((entry["name"], mesh))
     return out
 

@@ -5,6 +5,7 @@ mesh library: ``assemble --help`` loads only this."""
 import argparse
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 from assembly.core.errors import InputError
 from assembly.core.limits import file_problem
@@ -43,18 +44,26 @@ def _max_seconds(command: argparse.ArgumentParser, what: str) -> None:
     command.add_argument("--max-seconds", type=float, help=f"end {what} past this time")
 
 
+class CommandLine(argparse.ArgumentParser):
+    """The command line's parser: bad arguments end in one line, ``error: <command>:
+    <what>``, pointing at the command's ``--help``, and exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 class Refusing(argparse.ArgumentParser):
     """A parser that raises an ``InputError`` for bad arguments, where the command line's
-    prints its usage and exits: a batch's job must neither print nor exit."""
+    prints and exits: a batch's job must neither print nor exit."""
 
-    def error(self, message: str) -> None:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         raise InputError("args", self.prog, message)
 
 
 def parser(refusing: bool = False) -> argparse.ArgumentParser:
     """The grammar of ``assemble`` and its commands; with ``refusing``, bad arguments
     raise an ``InputError`` (``Refusing``) instead of exiting."""
-    kind = Refusing if refusing else argparse.ArgumentParser
+    kind = Refusing if refusing else CommandLine
     top = kind(prog="assemble", description="Place rigid parts by constraints.")
     top.add_argument("--debug", action="store_true", help="show tracebacks")
     top.add_argument("--version", action=Version, nargs=0, help="print the version and exit")

@@ -9,7 +9,7 @@ import numpy as np
 import trimesh
 
 from assembly.core.errors import InputError
-from assembly.core.limits import file_problem
+from assembly.core.limits import MAX_MAGNITUDE, file_problem
 from assembly.core.status import time_limit_message
 from assembly.fitting.fit import MIN_INLIERS, FitResult, fit
 from assembly.fitting.scans import Cloud, load_surface
@@ -98,9 +98,11 @@ def fit_files(
     except ValueError as error:
         raise InputError(part_path, "--method", str(error)) from None
     checked_samples(part_path, samples, moving if isinstance(moving, np.ndarray) else None)
-    if inlier_distance is not None and not 0 < inlier_distance < np.inf:
+    if inlier_distance is not None and not 0 < inlier_distance <= MAX_MAGNITUDE:
         raise InputError(
-            part_path, "--inlier-distance", f"expected a positive length, got {inlier_distance}"
+            part_path,
+            "--inlier-distance",
+            f"expected a positive length up to {MAX_MAGNITUDE:g}, got {inlier_distance}",
         )
     if min_inliers is not None and not 0 <= min_inliers <= 1:
         raise InputError(

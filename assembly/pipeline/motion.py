@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from assembly.core.errors import InputError
-from assembly.core.limits import MAX_EXPLODE
+from assembly.core.limits import MAX_EXPLODE, MAX_MAGNITUDE
 from assembly.core.part import Part
 from assembly.core.status import Status, time_limit_message
 from assembly.dynamics.motion.files import motion_csv, motion_glb, motion_report
@@ -21,10 +21,12 @@ from assembly.io.reports import report_json
 from assembly.pipeline import pictures
 from assembly.pipeline.options import checked_positive, checked_seconds
 from assembly.pipeline.outputs import check_output, written
-from assembly.pipeline.prepare import prepare
+from assembly.pipeline.prepare import fabrication, prepare
 from assembly.pipeline.progress import SILENT, Progress, stage, steps
 from assembly.pipeline.run import solve
+from assembly.pipeline.run_report import constraint_report, earned_status
 from assembly.pipeline.summary import LISTED, Summary, plural
+from energies.tolerances import CONTACT_DEPTH, residual_limit
 
 GIF_FRAMES_PER_FLIGHT = 6
 DIRECTION_PLACES = 3  # decimals of a flight's unit direction in the summary
@@ -35,13 +37,15 @@ GIF_FRAMES_MOST = 240
 @dataclass
 class Assembled:
     """What a motion starts from: the parts, their solved poses, which are fixed, and
-    the rough layout to start from (or None for exploded starts)."""
+        the rough layout to start from (or None for exploded starts), and the status its solve
+    earned: no part is flown into an assembly whose solve failed."""
 
     name: str
     parts: list[Part]
     poses: dict[str, np.ndarray]
     fixed: np.ndarray
     layout: dict[str, np.ndarray] | None
+    status: Status
 
 
 @dataclass
@@ -57,11 +61,20 @@ def solved_spec(
     """A spec solved as ``run`` solves it."""
     prepared = prepare(spec_path, progress=progress)
     solved = solve(prepared, max_seconds, progress)
-    problem, state = solved.problem, solved.result.state
+    problem, result = solved.problem, solved.result
+    spec = prepared.spec
+    rounded = None if solved.rounding.misfit is None else fabrication(spec)
+    limit = residual_limit(solved.tolerance)
+    errors = problem.instance_errors(result.state)
+    constraints = constraint_report(
+        spec, prepared.placement, result.residuals, errors, limit, rounded
+    )
+    status = earned_status(result.status, constraints, rounded)
     layout = None
     if from_layout:
-        layout = dict(zip(problem.names, prepared.spec.world_from_part, strict=True))
-    return Assembled(prepared.spec.name, solved.parts, problem.poses(state), problem.fixed, layout)
+        layout = dict(zip(problem.names, spec.world_from_part, strict=True))
+    poses = problem.poses(result.state)
+    return Assembled(spec.name, solved.parts, poses, problem.fixed, layout, status)
 
 
 def solved_folder(folder: Path, from_layout: bool) -> Assembled:
@@ -76,7 +89,26 @@ def solved_folder(folder: Path, from_layout: bool) -> Assembled:
     if len(parts) != len(poses):
         raise InputError(folder / "assembly.glb", "scene", "does not hold every part of poses.json")
     fixed = np.array([part.name in report["fixed"] for part in parts])
-    return Assembled(str(report.get("name", folder.name)), parts, poses, fixed, None)
+    try:
+        status = Status(str(report.get("status")))
+    except ValueError:
+        raise InputError(folder / "report.json", "status", "not a status of a run") from None
+    return Assembled(str(report.get("name", folder.name)), parts, poses, fixed, None, status)
+
+
+def check_floor(source: Path, assembled: Assembled, floor: float) -> None:
+    """An ``InputError`` on ``--floor`` where a free part's place reaches below
+    ``floor`` (world z, mm): no path can end there and keep above it."""
+    for part, fixed in zip(assembled.parts, assembled.fixed, strict=True):
+        pose = assembled.poses[part.name]
+        lowest = float((part.mesh.vertices @ pose[:3, :3].T + pose[:3, 3])[:, 2].min())
+        if not fixed and lowest < floor - CONTACT_DEPTH * part.size:
+            raise InputError(
+                source,
+                "--floor",
+                f"{floor:g} mm is above the place of {part.name}, which reaches down to "
+                f"z = {lowest:.4g} mm; every free part's place must lie above the floor",
+            )
 
 
 def motion_lines(report: dict) -> list[str]:
@@ -124,8 +156,12 @@ def fly_in(
         raise InputError(
             source, "--explode", f"expected at most {MAX_EXPLODE:g} part sizes, got {explode:g}"
         )
-    if floor is not None and not np.isfinite(floor):
-        raise InputError(source, "--floor", f"expected a finite height, got {floor}")
+    if floor is not None and not abs(floor) <= MAX_MAGNITUDE:
+        raise InputError(
+            source,
+            "--floor",
+            f"expected a height from -{MAX_MAGNITUDE:g} to {MAX_MAGNITUDE:g}, got {floor}",
+        )
     seconds = checked_seconds(source, max_seconds)
     if output is not None:
         check_output(output)
@@ -134,12 +170,16 @@ def fly_in(
         assembled = solved_folder(source, from_layout)
     else:
         assembled = solved_spec(source, from_layout, seconds, progress)
+    if floor is not None:
+        check_floor(source, assembled, floor)
 
     tell = steps(progress)
 
     def flown(flight: Flight, total: int) -> None:
         tell(f"flew {flight.part} ({flight.order + 1} of {total}), {flight.status}")
 
+    if not assembled.status.success:
+        return unflown(assembled, output, time.perf_counter() - began)
     with stage(progress, "planned the motion"):
         motion = plan(
             assembled.parts,
@@ -176,6 +216,24 @@ def fly_in(
                 name="motion.gif",
                 frame_count=min(GIF_FRAMES_PER_FLIGHT * count + GIF_FRAMES_MORE, GIF_FRAMES_MOST),
             )
+    return MotionOutcome(summary, assembled, motion)
+
+
+def unflown(assembled: Assembled, output: str | Path | None, seconds: float) -> MotionOutcome:
+    """The outcome of a motion into an assembly whose solve failed: no flight, the
+    assembly's status, and only ``report.json`` written."""
+    motion = Motion([], [], 0.0, 0)
+    report = motion_report(motion, seconds)
+    del report["duration"], report["samples"]
+    report["name"] = assembled.name
+    report["status"] = assembled.status
+    report["message"] = (
+        f"the assembly's solve ended {assembled.status}, so no part was flown "
+        "(assemble run says which constraint it misses)"
+    )
+    summary = Summary("motion", assembled.status, report, motion_lines(report))
+    if output is not None:
+        summary.folder = written(output, {"report.json": report_json(report)})
     return MotionOutcome(summary, assembled, motion)
 
 

@@ -47,7 +47,9 @@ def checked_samples(path: str | Path, samples: int, points: np.ndarray | None) -
 
 
 def checked_snap(path: str | Path, snap: float | None) -> float | None:
-    """``--snap``: a distance of 0 or more."""
-    if snap is not None and not (math.isfinite(snap) and 0 <= snap <= MAX_MAGNITUDE):
-        raise InputError(path, "--snap", f"expected a distance of 0 or more, got {snap}")
+    """``--snap``: a distance from 0 to ``MAX_MAGNITUDE``."""
+    if snap is not None and not 0 <= snap <= MAX_MAGNITUDE:
+        raise InputError(
+            path, "--snap", f"expected a distance from 0 to {MAX_MAGNITUDE:g}, got {snap}"
+        )
     return snap

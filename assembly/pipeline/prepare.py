@@ -45,8 +45,8 @@ def prepare(
     ``snap`` override the spec's ``[solver]``."""
     with stage(progress, f"read {spec_path}"):
         spec = load_spec(spec_path)
-    name = method or spec.solver.get("method", DEFAULT_METHOD)
-    where = "--method" if method else "solver.method"
+    name = spec.solver.get("method", DEFAULT_METHOD) if method is None else method
+    where = "--method" if method is not None else "solver.method"
     try:
         solver = get_solver(name)
     except ValueError as error:

@@ -97,6 +97,20 @@ def freedoms(
     }
 
 
+def earned_status(
+    status: Status, constraints: list[dict], fabrication: Fabrication | None
+) -> Status:
+    """The solver's ``status`` where every constraint of ``constraints`` (their report
+    entries) is satisfied, else ``not_converged``; a rounded route (``fabrication``
+    given) that stopped with every joint within it is ``converged``."""
+    satisfied = all(c["satisfied"] for c in constraints)
+    if fabrication is not None and status is Status.CONFLICTING and satisfied:
+        return Status.CONVERGED
+    if status is Status.CONVERGED and not satisfied:
+        return Status.NOT_CONVERGED
+    return status
+
+
 def run_report(
     spec: Spec,
     problem: Problem,
@@ -121,12 +135,7 @@ def run_report(
         residual_limit(tolerance),
         fabrication,
     )
-    status = result.status
-    satisfied = all(c["satisfied"] for c in constraints)
-    if fabrication is not None and status is Status.CONFLICTING and satisfied:
-        status = Status.CONVERGED
-    if status is Status.CONVERGED and not satisfied:
-        status = Status.NOT_CONVERGED
+    status = earned_status(result.status, constraints, fabrication)
     left = freedoms(spec, problem, placement, state, tolerance)
     report = {
         "command": "run",

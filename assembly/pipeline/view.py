@@ -41,6 +41,10 @@ def _run(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
 def _motion(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
     from assembly.viz import pictures
 
+    if report.get("parts") == [] and "motion.glb" not in {p.name for p in folder.iterdir()}:
+        raise InputError(
+            folder / "report.json", "parts", f"nothing to show: {report.get('message', '')}"
+        )
     parts, poses = read_scene(folder, "motion.glb")
     return _png(pictures.view(parts, poses, folder / "view.png", view=view, labels=labels))
 

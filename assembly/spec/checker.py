@@ -90,6 +90,12 @@ class Checker:
             self.fail(where, f"expected true or false, got {show(value)}")
         return value
 
+    def text(self, value: object, where: str) -> str:
+        """A string."""
+        if not isinstance(value, str):
+            self.fail(where, f"expected text, got {show(value)}")
+        return value
+
     def table(self, value: object, where: str) -> dict:
         """A table (a dict)."""
         if not isinstance(value, dict):

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from assembly.core.limits import MAX_SAMPLES
+from assembly.core.limits import MAX_DEGREES, MAX_SAMPLES
 from assembly.core.part import Part
 from assembly.spec.checker import Checker, show, suggestion
 from energies.registry import ENERGIES, Invalid
@@ -167,7 +167,7 @@ def _resolve(check, spec, key, value, where):
     if kind == "number":
         return float(check.number(value, where))
     if kind == "angle":
-        return math.radians(check.number(value, where))
+        return math.radians(check.number(value, where, limit=MAX_DEGREES))
     if kind == "count":
         return int(check.number(value, where, positive=True, integer=True, limit=MAX_SAMPLES))
     if kind == "vector":

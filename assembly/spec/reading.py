@@ -113,7 +113,8 @@ def load_spec(path: str | Path) -> Spec:
     if not parts_table:
         check.fail("parts", "a spec needs at least one part")
     parts, poses = read_parts(check, parts_table, path.parent, units)
-    spec = Spec(path, str(document.get("name", path.stem)), solver, parts, poses, units=units)
+    name = check.text(document.get("name", path.stem), "name")
+    spec = Spec(path, name, solver, parts, poses, units=units)
     raw = document.get("constraints", [])
     if not isinstance(raw, list):
         check.fail("constraints", "expected [[constraints]] entries")

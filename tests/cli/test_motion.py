@@ -224,3 +224,24 @@ def test_view_of_a_damaged_motion_folder_is_one_line(tmp_path):
     (tmp_path / "out" / "motion.glb").write_bytes(b"glTF not really")
     status, _, err = assemble("view", tmp_path / "out")
     assert status == 2 and err.count("\n") == 1 and "motion.glb: scene: cannot read" in err
+
+
+@pytest.mark.parametrize("floor", ["30", "1e308"])
+def test_a_floor_above_a_part_s_place_or_past_any_height_is_refused(tmp_path, floor):
+    status, _, err = assemble(
+        "motion", peg_spec(tmp_path), "--floor", floor, "-o", tmp_path / "out", "--no-render"
+    )
+    assert status == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--floor: " in err and not (tmp_path / "out").exists()
+    assert ("above the place of peg" in err) == (floor == "30")
+
+
+def test_no_part_is_flown_into_an_assembly_whose_solve_failed(tmp_path):
+    spec = peg_spec(tmp_path)
+    spec.write_text(spec.read_text().replace("[solver]\n", "[solver]\nmax_iterations = 1\n"))
+    status, out, report = motion(spec, tmp_path / "out")
+    assert status == 1 and report["status"] == "not_converged" and report["parts"] == []
+    assert "the assembly's solve ended not_converged, so no part was flown" in out
+    assert [p.name for p in (tmp_path / "out").iterdir()] == ["report.json"]
+    status, _, err = assemble("view", tmp_path / "out")
+    assert status == 2 and "nothing to show: the assembly's solve ended" in err

@@ -64,6 +64,14 @@ CASES = {
         "constraints[0].hard: method 'newton' cannot take hard constraints",
     ),
     "bad toml": (replace("twist = 0.0", "twist = = 0.0"), "line 24: invalid TOML: Invalid value"),
+    "a list as the name": (
+        replace('name = "three pieces"', "name = []"),
+        "name: expected text, got []",
+    ),
+    "a twist past any angle": (
+        replace("twist = 0.0", "twist = 1000001.0"),
+        "constraints[0].twist: expected at most",
+    ),
     "not a vector": (
         replace("rotation = [4.0, 3.0, -5.0]", "rotation = [4.0, 3.0]"),
         "parts.bend.rotation: expected a list of 3 numbers",
@@ -101,3 +109,32 @@ def test_the_spec_file_is_not_modified(tmp_path, spec_file):
     before = spec.read_bytes()
     assemble("run", spec, "-o", tmp_path / "out")
     assert spec.read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    "arguments, expected",
+    [
+        (["run", "{spec}", "--snap", "abc"], "error: assemble run: argument --snap: invalid float"),
+        (
+            ["view", "{out}", "--view", "diag"],
+            "error: assemble view: argument --view: invalid choice",
+        ),
+        (["demo", "nope"], "error: assemble demo: argument demo: invalid choice: 'nope'"),
+        (["fit", "{spec}"], "error: assemble fit: the following arguments are required: target"),
+        ([], "error: assemble: the following arguments are required: command"),
+    ],
+)
+def test_arguments_the_grammar_refuses_give_one_line(tmp_path, spec_file, arguments, expected):
+    filled = [a.format(spec=spec_file(), out=tmp_path / "out") for a in arguments]
+    status, out, err = assemble(*filled, "-o", tmp_path / "out") if filled else assemble()
+    assert status == 2
+    assert err.strip().splitlines() == [err.strip()], err
+    assert err.startswith(expected) and "--help)" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_empty_method_on_the_command_line_is_refused(tmp_path, spec_file):
+    status, _, err = assemble("run", spec_file(), "--method", "", "-o", tmp_path / "out")
+    assert status == 2
+    assert "--method: unknown method ''" in err
+    assert not (tmp_path / "out").exists()

@@ -386,7 +386,7 @@ def test_a_cloud_beyond_a_target_cloud_is_a_poor_fit(tmp_path):
     assert json.loads((tmp_path / "out" / "report.json").read_text())["status"] == "poor_fit"
 
 
-@pytest.mark.parametrize("distance", ["inf", "0"])
+@pytest.mark.parametrize("distance", ["inf", "1e308", "0"])
 def test_an_inlier_distance_that_counts_nothing_or_everything_is_refused(tmp_path, distance):
     trimesh.creation.box([1.0, 1.0, 1.0]).export(tmp_path / "box.stl")
     status, _, err = assemble(

@@ -104,3 +104,21 @@ def test_a_bad_library_gives_one_line(tmp_path):
     np.save(tmp_path / "scan.npy", np.random.default_rng(0).normal(size=(100, 3)))
     status, _, err = assemble("identify", tmp_path / "scan.npy", tmp_path / "empty")
     assert status == 2 and err.count("\n") == 1 and "holds no mesh files" in err
+
+
+def test_a_library_that_names_two_parts_alike_is_refused(tmp_path):
+    folder = library(tmp_path / "folder", ["elbow_90", "cap"])
+    trimesh.load(MESHES / "cap.stl").export(folder / "elbow_90.obj")
+    manifest = tmp_path / "library.toml"
+    manifest.write_text(
+        f'[[parts]]\nname = "elbow"\nmesh = "{MESHES / "elbow_90.stl"}"\n'
+        f'[[parts]]\nname = "elbow"\nmesh = "{MESHES / "cap.stl"}"\n'
+    )
+    scan = scan_of("cap", tmp_path / "scan.npy")
+    for given, expected in [
+        (folder, "library: elbow_90.obj and elbow_90.stl share the name elbow_90"),
+        (manifest, "parts[1].name: 'elbow' names parts[0] already"),
+    ]:
+        status, _, err = assemble("identify", scan, given, "-o", tmp_path / "out")
+        assert status == 2 and err.count("\n") == 1 and expected in err, err
+        assert not (tmp_path / "out").exists()
