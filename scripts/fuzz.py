@@ -1,15 +1,21 @@
-"""Fuzz ``assemble`` with mutated specs and fit inputs, each run in a process of its own.
+"""Fuzz every command of ``assemble`` with hostile inputs, each in a process of its own.
 
-    python scripts/fuzz.py [--specs 10000] [--fits 1000] [--seed 0] [--limit 30] [--jobs 2]
+    python scripts/fuzz.py [--inputs 2000] [--seed 0] [--limit 60] [--jobs 2]
 
-Specs are mutations of the three-piece chain (``run``, after ``check``) and of the
-README's flight around a sphere (``spacetime``), half each (``tests/robustness/fuzzing.py``:
-hostile values, dropped keys, entries repeated up to 500 times, added keys). Fit inputs
-are shipped meshes made hostile: a NaN, huge or collapsed vertex, all faces flat, the
-scale or offset taken to 1e-9 or 1e9, or hostile ``--samples``. Each run must keep the
-property of ``fuzzing.outcome`` within ``--limit`` seconds. Printed: the counts by
-outcome, and each run that broke the property with its reason, input kept under
-``--keep``.
+The inputs (``tests/robustness/hostile.py``), by share: mutated specs of every
+constraint type of both spec formats through ``check`` and ``run`` (the CLI tests'
+chain, the docs' spec of every constraint and its parameterized route, the closure
+demo) and ``spacetime`` (the README's flight, and one with every constraint type);
+``fit`` and ``identify`` given hostile meshes (NaN, huge or collapsed vertices, flat,
+scaled 1e-9..1e9 crossed with offsets up to 1e16) and garbage in every format read
+(STL, OBJ, PLY, OFF, GLB, NPY, XYZ, PTS, LAS, LAZ: emptied, random, a valid head
+before random bytes, cut short, bytes replaced), damaged libraries; ``motion`` of
+mutated specs and of damaged run folders; ``view`` of every command's output folder
+damaged (a file garbled, deleted, made a folder, its JSON mutated); ``batch`` of
+mutated manifests and over damaged ``results.jsonl``; ``demo``; and hostile option
+values throughout. Each run must keep the property of ``hostile.kept`` within
+``--limit`` seconds. Printed: the counts by outcome, and each run that broke the
+property with its reason, input kept under ``--keep``.
 
 Each run is a child forked from this process once it has imported every module of
 the project, so that a run costs its own work rather than the imports: the child sets
@@ -34,15 +40,11 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
-import trimesh
-from hypothesis import HealthCheck, Phase, given, seed, settings
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tests.robustness.fuzzing import mutated, outcome, sources, written  # noqa: E402
-
-MESHES = ROOT / "meshes"
+from tests.robustness.hostile import Shipped, case, fingerprint, kept  # noqa: E402
 
 
 def warm():
@@ -136,8 +138,8 @@ class Child:
 
 
 class Runner:
-    """Up to ``jobs`` inputs at a time, each a list of runs in a folder of its own; the
-    outcome of each run counted under its input's label, or the input kept where a run
+    """Up to ``jobs`` cases at a time, each a list of runs in a folder of its own; the
+    outcome of each run counted under its case's label, or the case kept where a run
     broke the property."""
 
     def __init__(self, scratch, args):
@@ -145,34 +147,39 @@ class Runner:
         self.free = [Path(scratch) / f"slot{k}" for k in range(args.jobs)]
         for folder in self.free:
             folder.mkdir()
-        self.running = []  # (child, label, remaining runs)
+        self.running = []  # (child, its run, the folder's fingerprint before it, case)
 
     def slot(self):
-        """An empty folder for the next input, once one is free."""
+        """An empty folder for the next case, once one is free."""
         while not self.free:
             self.poll()
             time.sleep(0.002)
         return emptied(self.free.pop())
 
-    def start(self, folder, label, runs):
-        self.running.append((Child(runs[0], folder, self.args.spawn), label, runs[1:]))
+    def start(self, folder, case, runs=None):
+        runs = case.runs if runs is None else runs
+        if not runs:
+            self.counts[case.label] += 1
+            self.free.append(folder)
+            return
+        before = fingerprint(folder)
+        child = Child(runs[0].argv, folder, self.args.spawn)
+        self.running.append((child, runs, before, case))
 
     def poll(self):
         for entry in list(self.running):
-            child, label, rest = entry
+            child, runs, before, case = entry
             status = child.status(self.args.limit)
             if status is False:
                 continue
             self.running.remove(entry)
-            if self._counted(child, status, label) and rest:
-                self.running.append(
-                    (Child(rest[0], child.folder, self.args.spawn), label, rest[1:])
-                )
+            if self._counted(child, status, runs[0], before, case) and runs[1:]:
+                self.start(child.folder, case, runs[1:])
             else:
                 self.free.append(child.folder)
             done = sum(self.counts.values())
-            if done % 500 == 0:
-                print(f"{done} runs: {dict(self.counts)}", file=sys.stderr, flush=True)
+            if done % 250 == 0:
+                print(f"{done} runs: {len(self.broken)} broken", file=sys.stderr, flush=True)
 
     def finish(self):
         while self.running:
@@ -181,31 +188,25 @@ class Runner:
 
     def stop(self):
         """Kill the runs still going (the fuzz ended early)."""
-        for child, _, _ in self.running:
+        for child, _, _, _ in self.running:
             child.kill()
         self.running.clear()
 
-    def _counted(self, child, status, label):
+    def _counted(self, child, status, run, before, case):
         err = child.stderr()
         try:
             if status is None:
                 raise AssertionError(f"ran past {self.args.limit:.0f} s")
-            if child.argv[0] == "check":
-                assert status in (0, 1, 2) and "Traceback" not in err, err
-                kind = "checked"
-            else:
-                kind = outcome(status, err, child.folder / "out")
-            self.counts[f"{label}: {kind}"] += 1
+            kind = kept(run, status, err, before, fingerprint(child.folder))
+            self.counts[f"{case.label}: {kind}"] += 1
             return True
         except AssertionError as error:
-            self.counts[f"{label}: BROKEN"] += 1
-            kept = self.args.keep / f"{len(self.broken):05d}"
-            kept.mkdir(parents=True, exist_ok=True)
-            for path in child.folder.iterdir():
-                if path.is_file():
-                    shutil.copy(path, kept / path.name)
+            self.counts[f"{case.label}: BROKEN"] += 1
+            kept_at = self.args.keep / f"{len(self.broken):05d}"
+            shutil.copytree(child.folder, kept_at, dirs_exist_ok=True)
+            (kept_at / "argv.txt").write_text(" ".join(run.argv) + "\n")
             reason = (str(error).splitlines() or [""])[0][:200]
-            self.broken.append((kept, " ".join(child.argv[:1]), reason))
+            self.broken.append((kept_at, f"{case.label}: {run.argv[0]}", reason))
             return False
 
 
@@ -215,64 +216,12 @@ def emptied(folder):
     return folder
 
 
-def hostile_mesh(rng, folder):
-    """A shipped mesh made hostile, written as OBJ; the command's extra arguments."""
-    mesh = trimesh.load(MESHES / rng.choice(["cap.stl", "elbow_45.stl", "tee_equal.stl"]))
-    vertices = np.array(mesh.vertices)
-    kind = rng.choice(["nan", "huge", "collapsed", "flat", "scale", "offset", "samples"])
-    extra = []
-    if kind == "nan":
-        vertices[rng.integers(len(vertices))] = np.nan
-    elif kind == "huge":
-        vertices[rng.integers(len(vertices))] = 1e300
-    elif kind == "collapsed":
-        vertices[:] = vertices[0]
-    elif kind == "flat":
-        vertices[:, 2] = 0.0
-        vertices[:, 1] = 0.0
-    elif kind == "scale":
-        vertices *= rng.choice([1e-9, 1e-6, 1e3, 1e9])
-    elif kind == "offset":
-        vertices += rng.choice([1e6, 1e9, 1e16]) * mesh.scale
-    else:
-        extra = ["--samples", str(rng.choice([0, -5, 3, 99999999999, 1_000_001]))]
-    path = folder / "part.obj"
-    trimesh.Trimesh(vertices, mesh.faces, process=False).export(path)
-    return path, kind, extra
-
-
-def fuzz_specs(command, document, runner, args):
-    """``args.specs // 2`` mutations of ``document`` through ``command`` (and ``check``)."""
-
-    @seed(args.seed)
-    @settings(
-        max_examples=args.specs // 2,
-        database=None,
-        deadline=None,
-        phases=[Phase.generate],
-        suppress_health_check=list(HealthCheck),
-    )
-    @given(mutant=mutated(document))
-    def one(mutant):
-        folder = runner.slot()
-        spec = written(mutant, folder)
-        if spec is None:
-            runner.counts["not writable as TOML"] += 1
-            runner.free.append(folder)
-            return
-        runs = [["check", spec]] if command == "run" else []
-        runs.append([command, spec, "-o", folder / "out"])
-        runner.start(folder, f"{command} spec", runs)
-
-    one()
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--specs", type=int, default=10_000)
-    parser.add_argument("--fits", type=int, default=1000)
+    parser.add_argument("--inputs", type=int, default=2000, help="cases (2000)")
+    parser.add_argument("--command", help="fuzz only this command")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--limit", type=float, default=30.0)
+    parser.add_argument("--limit", type=float, default=60.0, help="seconds per run (60)")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--spawn", action="store_true", help="a fresh interpreter per run")
     parser.add_argument("--keep", type=Path, default=Path("fuzz-failures"))
@@ -280,26 +229,23 @@ def main():
     if not args.spawn:
         warm()
     began = time.perf_counter()
-    documents = sources()
+    rng = np.random.default_rng(args.seed)
     with tempfile.TemporaryDirectory() as scratch:
+        shipped = Shipped(Path(scratch) / "shipped")
         runner = Runner(scratch, args)
         try:
-            for command in ("run", "spacetime"):
-                fuzz_specs(command, documents[command], runner, args)
-            rng = np.random.default_rng(args.seed)
-            for _ in range(args.fits):
+            for _ in range(args.inputs):
                 folder = runner.slot()
-                part, kind, extra = hostile_mesh(rng, folder)
-                runs = [["fit", part, MESHES / "cap.stl", "-o", folder / "out", *extra]]
-                runner.start(folder, f"fit ({kind})", runs)
+                runner.start(folder, case(rng, shipped, folder, args.command))
             runner.finish()
         finally:
             runner.stop()
     for label, count in sorted(runner.counts.items()):
         print(f"{count:6d}  {label}")
-    for kept, command, reason in runner.broken:
-        print(f"broken {kept} {command}: {reason}")
-    print(f"{sum(runner.counts.values())} runs in {time.perf_counter() - began:.0f} s")
+    for kept_at, command, reason in runner.broken:
+        print(f"broken {kept_at} {command}: {reason}")
+    seconds = time.perf_counter() - began
+    print(f"{sum(runner.counts.values())} runs of {args.inputs} inputs in {seconds:.0f} s")
     return 1 if runner.broken else 0
 
 

@@ -168,13 +168,18 @@ def load_mesh(path: str | os.PathLike[str]) -> trimesh.Trimesh:
 
 
 def checked_mesh(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
-    """The mesh, where the solvers can take it; ValueError otherwise. (trimesh would
-    drop the faces of a vertex that is not finite and go on.)"""
+    """The mesh, where the solvers can take it; ValueError otherwise: a vertex not
+    finite or too far (trimesh would drop its faces and go on), a face naming a vertex
+    the file does not hold, no face of nonzero area."""
     vertices = np.asarray(mesh.vertices)
     if not np.isfinite(vertices).all():
         raise ValueError("a vertex coordinate is not a finite number")
     if np.abs(vertices).max() > MAX_MAGNITUDE:
         raise ValueError(f"a vertex coordinate is beyond {MAX_MAGNITUDE:.0e}")
+    faces = np.asarray(mesh.faces)
+    if faces.size and not 0 <= faces.min() <= faces.max() < len(vertices):
+        wrong = faces.min() if faces.min() < 0 else faces.max()
+        raise ValueError(f"a face names vertex {wrong} of {len(vertices)}")
     size = float(np.linalg.norm(np.ptp(vertices, axis=0)))
     if not (mesh.area_faces > (DEGENERATE_FACE * size) ** 2).any():
         raise ValueError("every face has zero area")

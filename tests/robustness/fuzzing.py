@@ -12,47 +12,31 @@ import numpy as np
 import rtoml
 from hypothesis import strategies as st
 
-from tests.helpers import CHAIN, MESHES
-
-
-def sources():
-    """``{command: document}``: the three-piece chain of the CLI tests (its meshes by
-    absolute path) for ``run``, the README's flight around a sphere for ``spacetime``."""
-    chain = CHAIN.format(
-        pipe=MESHES / "pipe_straight_250.stl",
-        elbow=MESHES / "elbow_90.stl",
-        short=MESHES / "pipe_straight_100.stl",
-    )
-    return {"run": rtoml.loads(chain), "spacetime": rtoml.load(MESHES / "flight_obstacles.toml")}
-
-
-HOSTILE = st.sampled_from(
-    [
-        float("nan"),
-        float("inf"),
-        -float("inf"),
-        1e300,
-        -1e300,
-        1e-300,
-        0,
-        -1,
-        2**63 - 1,
-        10_000_000,
-        True,
-        "",
-        "x" * 300,
-        "nowhere.stl",
-        "a\x00b",
-        [],
-        [1, 2],
-        ["mate"],
-        {},
-        {"a": 1},
-        [[[[[[[[[[[]]]]]]]]]]],
-        [float("nan")] * 3,
-        [1e300, 0.0, 0.0],
-    ]
-)
+HOSTILE_VALUES = [
+    float("nan"),
+    float("inf"),
+    -float("inf"),
+    1e300,
+    -1e300,
+    1e-300,
+    0,
+    -1,
+    2**63 - 1,
+    10_000_000,
+    True,
+    "",
+    "x" * 300,
+    "nowhere.stl",
+    "a\x00b",
+    [],
+    [1, 2],
+    ["mate"],
+    {},
+    {"a": 1},
+    [[[[[[[[[[[]]]]]]]]]]],
+    [float("nan")] * 3,
+    [1e300, 0.0, 0.0],
+]
 
 
 def places(document, prefix=()):
@@ -72,29 +56,38 @@ def _at(document, path):
     return document, path[-1]
 
 
-@st.composite
-def mutated(draw, document):
-    """A copy of a parsed spec with one to three mutations: a value made hostile, a key
-    dropped, an entry repeated up to 500 times, a key added."""
+def mutate(document, choose, integer):
+    """A copy of a parsed document with one to three mutations: a value made hostile, a
+    key dropped, an entry repeated up to 500 times, a key added. ``choose(values)`` picks
+    one of a list, ``integer(low, high)`` a whole number in ``[low, high]``: drawn by
+    hypothesis in the tests, by a seeded generator in ``scripts/fuzz.py``."""
     document = copy.deepcopy(document)
-    for _ in range(draw(st.integers(1, 3))):
+    for _ in range(integer(1, 3)):
         found = places(document)
         if not found:
             break
-        path = draw(st.sampled_from(found))
-        holder, key = _at(document, path)
-        kind = draw(st.sampled_from(["value", "drop", "repeat", "add"]))
+        holder, key = _at(document, choose(found))
+        kind = choose(["value", "drop", "repeat", "add"])
         if kind == "value":
-            holder[key] = copy.deepcopy(draw(HOSTILE))
+            holder[key] = copy.deepcopy(choose(HOSTILE_VALUES))
         elif kind == "drop":
             del holder[key]
         elif kind == "repeat" and isinstance(holder, list):
-            holder.extend(copy.deepcopy([holder[key]]) * draw(st.integers(1, 500)))
+            holder.extend(copy.deepcopy([holder[key]]) * integer(1, 500))
         elif isinstance(holder, dict):
-            holder[draw(st.sampled_from(["extra", "samples", "max_seconds", "type"]))] = (
-                copy.deepcopy(draw(HOSTILE))
-            )
+            added = choose(["extra", "samples", "max_seconds", "type"])
+            holder[added] = copy.deepcopy(choose(HOSTILE_VALUES))
     return document
+
+
+@st.composite
+def mutated(draw, document):
+    """``mutate`` as a hypothesis strategy."""
+    return mutate(
+        document,
+        lambda values: draw(st.sampled_from(values)),
+        lambda low, high: draw(st.integers(low, high)),
+    )
 
 
 def written(document, folder):
@@ -148,5 +141,8 @@ def run_in_process(argv):
 
     errors = io.StringIO()
     with redirect_stdout(io.StringIO()), redirect_stderr(errors):
-        status = cli.main([str(a) for a in argv])
+        try:
+            status = cli.main([str(a) for a in argv])
+        except SystemExit as stop:  # the grammar refused the arguments
+            status = stop.code if isinstance(stop.code, int) else 1
     return status, errors.getvalue()

@@ -24,6 +24,17 @@ def test_a_file_without_triangles_is_refused(tmp_path):
         load_mesh(path)
 
 
+def test_a_face_naming_a_vertex_the_file_does_not_hold_is_refused(tmp_path):
+    (tmp_path / "bad.ply").write_text(
+        "ply\nformat ascii 1.0\nelement vertex 4\n"
+        "property float x\nproperty float y\nproperty float z\n"
+        "element face 2\nproperty list uchar int vertex_indices\nend_header\n"
+        "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n3 0 1 9\n"
+    )
+    with pytest.raises(ValueError, match="a face names vertex 9 of 4"):
+        load_mesh(tmp_path / "bad.ply")
+
+
 def test_features_and_pose():
     part = Part(
         "tee",
