@@ -24,6 +24,7 @@ where it is installed (``pip install casadi``, optional).
 """
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -177,21 +178,97 @@ def run_project(n, budget):
     return trajectory.setup_seconds, time.perf_counter() - began, trajectory.objective
 
 
-def obstacle_flights(sizes, runs):
+def ipopt_obstacles(flight, n):
+    """``(setup s, solve s, objective, status)`` of IPOPT (CasADi, MUMPS) on the
+    floor-and-sphere flight at ``n`` samples, from the sideways guess: straight along x,
+    bowed 0.4 along y round the sphere, on the floor."""
+    import casadi
+
+    h = (flight.end - flight.start) / (n - 1)
+    began = time.perf_counter()
+    opti = casadi.Opti()
+    x = opti.variable(3, n)
+    f = opti.variable(3, n - 2)
+    gravity = casadi.repmat(casadi.DM(flight.gravity), 1, n - 2)
+    accel = (x[:, 2:] - 2 * x[:, 1:-1] + x[:, :-2]) / h**2
+    opti.subject_to(flight.mass * accel - f - flight.mass * gravity == 0)
+    for t, value in flight.positions:
+        opti.subject_to(x[:, round((t - flight.start) / h)] == casadi.DM(value))
+    for t, value in flight.velocities:
+        k = max(round((t - flight.start) / h), 1)
+        opti.subject_to((x[:, k] - x[:, k - 1]) / h == casadi.DM(value))
+    for point, normal in flight.planes:
+        normal = casadi.DM(normal)
+        opti.subject_to(casadi.mtimes(normal.T, x - casadi.repmat(casadi.DM(point), 1, n)) >= 0)
+    for center, radius in flight.spheres:
+        offset = x - casadi.repmat(casadi.DM(center), 1, n)
+        opti.subject_to(casadi.sum1(offset**2) >= radius**2)
+    objective = h * casadi.sumsqr(f)
+    opti.minimize(objective)
+    s = np.linspace(0.0, 1.0, n)
+    opti.set_initial(x, np.vstack([s, 0.4 * np.sin(np.pi * s), np.zeros(n)]))
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes"})
+    setup = time.perf_counter() - began
+    began = time.perf_counter()
+    try:
+        solution = opti.solve()
+        value, status = float(solution.value(objective)), "converged"
+    except RuntimeError:
+        value, status = float(opti.debug.value(objective)), "failed"
+    return setup, time.perf_counter() - began, value, status
+
+
+def cli_flight(spec_text, n, folder):
+    """``(wall s, status, objective)`` of ``assemble spacetime`` on the flight at ``n``."""
+    spec = Path(folder) / f"flight_{n}.toml"
+    spec.write_text(spec_text.replace("samples = 101", f"samples = {n}"))
+    began = time.perf_counter()
+    done = subprocess.run(
+        [sys.executable, "-m", "assembly", "spacetime", spec, "-o", spec.with_suffix("")],
+        capture_output=True,
+        text=True,
+    )
+    wall = time.perf_counter() - began
+    if done.returncode not in (0, 1):
+        sys.exit(f"spacetime failed at n = {n}: {done.stderr.strip()}")
+    report = json.loads((spec.with_suffix("") / "report.json").read_text())
+    return wall, report["status"], report["objective"]
+
+
+def obstacle_flights(sizes, runs, ipopt):
     spec = Path(__file__).resolve().parents[1] / "meshes" / "flight_obstacles.toml"
     flight = load_spacetime(spec)
-    print(f"{'n':>7s} {'wall s':>8s} {'objective':>12s} {'iterations':>10s}")
-    for n in sizes:
-        walls = []
-        for _ in range(runs):
-            began = time.perf_counter()
-            trajectory = solve_best(replace(flight, samples=n))
-            walls.append(time.perf_counter() - began)
-        print(
-            f"{n:7d} {np.median(walls):8.2f} {trajectory.objective:12.6f} "
-            f"{trajectory.iterations:10d}",
-            flush=True,
+    header = f"{'n':>7s} {'API wall s':>10s} {'CLI wall s':>10s} {'status':>14s} {'objective':>12s}"
+    header += f" {'iterations':>10s}"
+    if ipopt:
+        header += (
+            f" {'IPOPT setup+solve s':>20s} {'objective':>12s} {'status':>9s} {'CLI/IPOPT':>9s}"
         )
+    print(header)
+    with tempfile.TemporaryDirectory() as folder:
+        for n in sizes:
+            walls, cli = [], []
+            for _ in range(runs):
+                began = time.perf_counter()
+                trajectory = solve_best(replace(flight, samples=n))
+                walls.append(time.perf_counter() - began)
+                cli.append(cli_flight(spec.read_text(), n, folder))
+            wall, status, _ = sorted(cli)[len(cli) // 2]
+            line = (
+                f"{n:7d} {np.median(walls):10.2f} {wall:10.2f} {status:>14s} "
+                f"{trajectory.objective:12.6f} {trajectory.iterations:10d}"
+            )
+            if ipopt:
+                found = sorted(
+                    (ipopt_obstacles(flight, n) for _ in range(runs)), key=lambda r: r[0] + r[1]
+                )
+                setup, solve_seconds, value, done = found[len(found) // 2]
+                total = setup + solve_seconds
+                line += (
+                    f" {setup:9.2f}+{solve_seconds:<9.2f} {value:12.6f} {done:>9s} "
+                    f"{wall / total:9.2f}"
+                )
+            print(line, flush=True)
 
 
 def sphere_flight(count, samples, seed):
@@ -255,6 +332,7 @@ def main():
     parser.add_argument("--budget", type=float, default=60.0)
     parser.add_argument("--obstacles", action="store_true")
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--ipopt", action="store_true", help="with --obstacles: IPOPT beside")
     parser.add_argument("--spheres", type=int, help="random spheres, through the CLI")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--quick", action="store_true", help="small sizes, one run: under a minute")
@@ -269,7 +347,7 @@ def main():
         sphere_flights(args.spheres, args.sizes or [61], args.seeds)
         return
     if args.obstacles:
-        obstacle_flights(args.sizes or [101, 401, 1601, 10001], args.runs)
+        obstacle_flights(args.sizes or [101, 1601, 10001, 100001], args.runs, args.ipopt)
         return
     args.sizes = args.sizes or [50, 200, 1000, 5000, 20000, 100000]
     methods = [

@@ -323,7 +323,8 @@ def _dense(jacobian, owner, count, rng):
     n = dense.shape[1]
     basis = np.eye(n)
     if dense.shape[0]:
-        _, singular, vt = np.linalg.svd(dense, full_matrices=True)
+        # the full V^T (n, n) is wanted; U only as wide as min(m, n), not (m, m)
+        _, singular, vt = np.linalg.svd(dense, full_matrices=dense.shape[0] < n)
         rank = int(np.sum(singular > DENSE_TOLERANCE * max(1.0, singular.max(initial=0.0))))
         basis = vt[rank:].T
     dof = basis.shape[1]

@@ -8,7 +8,7 @@ import numpy as np
 import trimesh
 
 from assembly.core.errors import InputError
-from assembly.core.part import Part
+from assembly.core.part import Part, checked_mesh
 from assembly.core.poses import check_rigid
 
 
@@ -60,7 +60,7 @@ def read_scene_parts(
     try:
         scene = trimesh.load(path, force="scene")
         return [
-            Part(name, scene.geometry[scene.graph[name][1]])
+            Part(name, checked_mesh(scene.geometry[scene.graph[name][1]]))
             for name in names
             if name in scene.graph.nodes
         ]
@@ -75,7 +75,7 @@ def read_scene(folder: Path, scene_name: str) -> tuple[list[Part], dict[str, np.
     try:
         scene = trimesh.load(path, force="scene")
         names = [node for node in scene.graph.nodes_geometry]
-        parts = [Part(name, scene.geometry[scene.graph[name][1]]) for name in names]
+        parts = [Part(name, checked_mesh(scene.geometry[scene.graph[name][1]])) for name in names]
         poses = {name: np.asarray(scene.graph[name][0], dtype=float) for name in names}
     except Exception as error:  # trimesh raises many kinds on a damaged file
         raise InputError(path, "scene", f"cannot read: {error}") from None

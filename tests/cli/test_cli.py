@@ -223,3 +223,11 @@ b = "b.inlet"
     assert status == 0, err
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["dof"] == {} and report["constraints"][0]["satisfied"]
+
+
+def test_check_counts_the_freedoms_of_a_few_parts_under_many_rows(tmp_path, spec_file):
+    fit = '\n[[constraints]]\ntype = "fit"\npart = "spool"\ntarget = "bend.mesh"\nsamples = 5000\n'
+    spec = spec_file(CHAIN + fit * 40)  # 200,000 rows on 18 unknowns
+    status, out, err = assemble("check", spec)
+    assert status == 0, err
+    assert "redundant: constraints[2] fit" in out

@@ -1,6 +1,6 @@
-"""Hostile specs for ``assemble``: mutations of the shipped ones, and the property every
-run must keep (``outcome``). Used by ``test_fuzz.py`` (a few derandomized examples) and
-``scripts/fuzz.py`` (many, each in a subprocess with a time limit)."""
+"""Mutations of parsed documents (specs, manifests, reports) with hostile values, and
+the property a solving run must keep (``outcome``). Used by ``hostile.py``, whose cases
+``test_fuzz.py`` and ``scripts/fuzz.py`` run, and by ``test_fuzz.py``'s hypothesis test."""
 
 import copy
 import io
@@ -90,14 +90,14 @@ def mutated(draw, document):
     )
 
 
-def written(document, folder):
-    """The document as ``spec.toml`` in ``folder``; ``None`` where TOML cannot hold it
-    (a NUL byte in a key, say)."""
+def written(document, folder, name="spec.toml"):
+    """The document as TOML file ``name`` in ``folder``; ``None`` where TOML cannot hold
+    it (a NUL byte in a key, say)."""
     try:
         text = rtoml.dumps(document)
     except Exception:  # noqa: BLE001 - rtoml refuses some hostile values: nothing to test
         return None
-    path = Path(folder) / "spec.toml"
+    path = Path(folder) / name
     path.write_text(text)
     return path
 

@@ -3,7 +3,7 @@
 A case is a label and a list of runs in one folder; each run is the arguments of one
 command and the folder its outputs go to. ``Shipped`` makes, once, the valid files and
 output folders the cases damage; ``case(rng, shipped, folder)`` writes one case's
-inputs into ``folder`` and returns it. ``kept(run, status, err, before)`` is the
+inputs into ``folder`` and returns it. ``kept(run, status, err, before, after)`` is the
 property: exit 2 with one ``error:`` line and nothing written, or exit 0 or 1 with
 outputs that parse and rigid poses; never a traceback, and the inputs left as they were.
 Used by ``test_fuzz.py`` (a few seeds per command) and ``scripts/fuzz.py`` (thousands,
@@ -23,7 +23,7 @@ import rtoml
 import trimesh
 
 from tests.helpers import CHAIN, MESHES, ROOT
-from tests.robustness.fuzzing import mutate, outcome, run_in_process
+from tests.robustness.fuzzing import mutate, outcome, run_in_process, written
 
 HOSTILE_WORDS = ["abc", "nan", "inf", "-inf", "-1", "0", "1e308", "-1e308", "1e-320", "", " "]
 HOSTILE_WORDS += ["99999999999999999999", "1,5", "0x10", "--", "-o", "../", "x" * 300]
@@ -226,15 +226,6 @@ def picker(rng):
     return (lambda values: pick(rng, values)), (lambda low, high: int(rng.integers(low, high + 1)))
 
 
-def written_document(document, path):
-    """The document as TOML at ``path``, or None where TOML cannot hold it."""
-    try:
-        path.write_text(rtoml.dumps(document))
-    except Exception:  # noqa: BLE001 - rtoml refuses some hostile values: nothing to test
-        return None
-    return path
-
-
 def damaged_folder(rng, shipped, folder):
     """A copy of one command's output folder with one file damaged, deleted, swapped
     for a folder, or its JSON mutated; the command, the copy and a label."""
@@ -260,7 +251,7 @@ def damaged_folder(rng, shipped, folder):
 def _spec_case(rng, shipped, folder, command):
     documents = spacetime_documents() if command == "spacetime" else run_documents()
     name = "chain" if command == "motion" else pick(rng, sorted(documents))
-    spec = written_document(mutate(documents[name], *picker(rng)), folder / "spec.toml")
+    spec = written(mutate(documents[name], *picker(rng)), folder)
     if spec is None:
         return Case("not writable as TOML")
     if command == "spacetime":
@@ -315,7 +306,7 @@ def _view_case(rng, shipped, folder):
 
 
 def _batch_case(rng, shipped, folder):
-    chain = written_document(run_documents()["chain"], folder / "chain.toml")
+    chain = written(run_documents()["chain"], folder, "chain.toml")
     manifest = {
         "jobs": [
             {"name": "a", "command": "check", "args": [chain.name]},
@@ -331,7 +322,7 @@ def _batch_case(rng, shipped, folder):
         label = "batch over damaged results"
     else:
         manifest = mutate(manifest, *picker(rng))
-    path = written_document(manifest, folder / "jobs.toml")
+    path = written(manifest, folder, "jobs.toml")
     if path is None:
         return Case("not writable as TOML")
     return Case(label, [Run(["batch", str(path), "--workers", "1", "-o", str(out)], out)])

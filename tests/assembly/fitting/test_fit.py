@@ -214,22 +214,29 @@ def test_a_fit_that_goes_on_from_its_screen_is_the_fit():
     "scale, offset",
     [
         (1e-9, 0.0),
-        (1e-6, 0.0),
+        (1e-9, 1e6),
+        (1e-6, 1e3),
         (1.0, 0.0),
-        (1e3, 0.0),
-        (1e9, 0.0),
-        (1e12, 0.0),
         (1.0, 1e6),
+        (1e9, 0.0),
+        (1e9, 1e6),
+        (1e12, 0.0),
     ],
 )
-def test_a_fit_lands_alike_at_any_scale_and_offset(scale, offset):
-    mesh = load_mesh(MESHES / "elbow_45.stl").copy()
-    mesh.apply_scale(scale)
-    diagonal = float(np.linalg.norm(mesh.extents))
-    mesh.apply_translation([offset * diagonal, -0.5 * offset * diagonal, 0.0])
-    result = fit(mesh, mesh, samples=2000)
+def test_an_exact_copy_lands_at_any_scale_and_offset(scale, offset):
+    part = load_mesh(MESHES / "elbow_45.stl").copy()
+    part.apply_scale(scale)
+    diagonal = float(np.linalg.norm(part.extents))
+    truth = motion(np.random.default_rng(5), 150, diagonal)
+    truth[:3, 3] += offset * diagonal * np.array([0.6, -0.8, 0.0])
+    target = part.copy().apply_transform(truth)
+    result = fit(part, target, samples=2000)
     assert result.status == "converged" and result.inliers == 1.0
     assert result.rms <= 1e-9 * diagonal, result.rms / diagonal
+    degrees, _ = pose_error(result.world_from_part, truth)
+    homogeneous = np.c_[part.vertices, np.ones(len(part.vertices))]
+    moved = np.abs(homogeneous @ (result.world_from_part - truth)[:3].T).max()
+    assert degrees < 1e-6 and moved < 1e-6 * diagonal, (degrees, moved / diagonal)
 
 
 def test_a_fit_stops_at_its_time_limit_unconverged(tmp_path):
