@@ -49,6 +49,8 @@ def load_surface(path: str | Path) -> trimesh.Trimesh | Cloud:
         cloud = _las(path)
     else:
         cloud = _columns(_text_rows(path, normals=suffix != ".pts"))
+    if cloud.points.ndim != 2 or cloud.points.shape[1] != 3:
+        raise ValueError(f"expected points of 3 coordinates, got an array of {cloud.points.shape}")
     if not np.isfinite(cloud.points).all():
         raise ValueError("a coordinate is not a finite number")
     if np.abs(cloud.points).max(initial=0.0) > MAX_MAGNITUDE:

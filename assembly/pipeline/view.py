@@ -90,8 +90,9 @@ def _identify(folder: Path, report: dict, view: str, labels: bool) -> Path | Non
     candidates = report.get("candidates")
     if not isinstance(files, dict) or not isinstance(candidates, list) or not candidates:
         raise InputError(folder / "report.json", "candidates", "names no part to show")
-    best = candidates[0]
-    mesh = files.get("candidates", {}).get(best.get("part"))
+    best, meshes = candidates[0], files.get("candidates")
+    part = best.get("part") if isinstance(best, dict) else None
+    mesh = meshes.get(part) if isinstance(meshes, dict) and isinstance(part, str) else None
     if not isinstance(mesh, str) or not isinstance(files.get("scan"), str):
         raise InputError(folder / "report.json", "files", "names no mesh of the best part")
     part, scan, implicit = fit_surfaces(mesh, files["scan"])

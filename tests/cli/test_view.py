@@ -24,6 +24,14 @@ def test_an_identification_is_shown_as_the_scan_with_its_best_part(tmp_path):
     assert status == 0 and stdout == f"no display: wrote {out / 'view.png'}\n", err
     assert Image.open(out / "view.png").size == (1600, 800)
 
+    for best in (["elbow_45"], {"part": ["elbow_45"]}, {"part": "elbow_45"}):
+        report["candidates"][0] = best
+        report["files"]["candidates"] = ["elbow_45"] if isinstance(best, dict) else {}
+        (out / "report.json").write_text(json.dumps(report))
+        status, _, err = assemble("view", out)
+        assert status == 2 and err.count("\n") == 1, err
+        assert "report.json: files: names no mesh of the best part" in err
+
 
 def test_a_batch_folder_names_the_job_folders_to_view(tmp_path):
     (tmp_path / "job_a").mkdir()

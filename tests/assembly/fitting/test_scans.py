@@ -90,3 +90,10 @@ def test_a_ply_cloud_with_a_normal_that_is_not_a_number_is_refused(tmp_path):
     assert isinstance(trimesh.load(tmp_path / "scan.ply", process=False), trimesh.PointCloud)
     with pytest.raises(ValueError, match="normal is not a finite number"):
         load_surface(tmp_path / "scan.ply")
+
+
+def test_a_file_of_points_of_two_coordinates_is_refused(tmp_path):
+    rows = spread_points()[:, :2]
+    (tmp_path / "scan.obj").write_text("".join(f"v {x} {y}\n" for x, y in rows))
+    with pytest.raises(ValueError, match=r"expected points of 3 coordinates"):
+        load_surface(tmp_path / "scan.obj")
