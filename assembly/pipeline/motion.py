@@ -24,9 +24,9 @@ from assembly.pipeline.outputs import check_output, written
 from assembly.pipeline.prepare import fabrication, prepare
 from assembly.pipeline.progress import SILENT, Progress, stage, steps
 from assembly.pipeline.run import solve
-from assembly.pipeline.run_report import constraint_report, earned_status
+from assembly.pipeline.run_report import earned
 from assembly.pipeline.summary import LISTED, Summary, plural
-from energies.tolerances import CONTACT_DEPTH, residual_limit
+from energies.tolerances import CONTACT_DEPTH
 
 GIF_FRAMES_PER_FLIGHT = 6
 DIRECTION_PLACES = 3  # decimals of a flight's unit direction in the summary
@@ -64,12 +64,7 @@ def solved_spec(
     problem, result = solved.problem, solved.result
     spec = prepared.spec
     rounded = None if solved.rounding.misfit is None else fabrication(spec)
-    limit = residual_limit(solved.tolerance)
-    errors = problem.instance_errors(result.state)
-    constraints = constraint_report(
-        spec, prepared.placement, result.residuals, errors, limit, rounded
-    )
-    status = earned_status(result.status, constraints, rounded)
+    _, status = earned(spec, problem, prepared.placement, result, solved.tolerance, rounded)
     layout = None
     if from_layout:
         layout = dict(zip(problem.names, spec.world_from_part, strict=True))

@@ -97,18 +97,33 @@ def freedoms(
     }
 
 
-def earned_status(
-    status: Status, constraints: list[dict], fabrication: Fabrication | None
-) -> Status:
-    """The solver's ``status`` where every constraint of ``constraints`` (their report
-    entries) is satisfied, else ``not_converged``; a rounded route (``fabrication``
-    given) that stopped with every joint within it is ``converged``."""
+def earned(
+    spec: Spec,
+    problem: Problem,
+    placement: Placement,
+    result: SolveResult,
+    tolerance: float,
+    fabrication: Fabrication | None = None,
+) -> tuple[list[dict], Status]:
+    """The ``constraint_report`` of a solved spec and the status its solve earned: the
+    solver's where every constraint is satisfied, else ``not_converged``; a rounded
+    route (``fabrication`` given) that stopped with every joint within it is
+    ``converged``."""
+    constraints = constraint_report(
+        spec,
+        placement,
+        result.residuals,
+        problem.instance_errors(cast(State, result.state)),
+        residual_limit(tolerance),
+        fabrication,
+    )
+    status = result.status
     satisfied = all(c["satisfied"] for c in constraints)
     if fabrication is not None and status is Status.CONFLICTING and satisfied:
-        return Status.CONVERGED
-    if status is Status.CONVERGED and not satisfied:
-        return Status.NOT_CONVERGED
-    return status
+        status = Status.CONVERGED
+    elif status is Status.CONVERGED and not satisfied:
+        status = Status.NOT_CONVERGED
+    return constraints, status
 
 
 def run_report(
@@ -127,15 +142,7 @@ def run_report(
     the gradient vanishes with what rounding leaves, and it converges where every joint
     misses by no more than ``fabrication``."""
     state = cast(State, result.state)
-    constraints = constraint_report(
-        spec,
-        placement,
-        result.residuals,
-        problem.instance_errors(state),
-        residual_limit(tolerance),
-        fabrication,
-    )
-    status = earned_status(result.status, constraints, fabrication)
+    constraints, status = earned(spec, problem, placement, result, tolerance, fabrication)
     left = freedoms(spec, problem, placement, state, tolerance)
     report = {
         "command": "run",

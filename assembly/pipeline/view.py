@@ -41,7 +41,7 @@ def _run(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
 def _motion(folder: Path, report: dict, view: str, labels: bool) -> Path | None:
     from assembly.viz import pictures
 
-    if report.get("parts") == [] and "motion.glb" not in {p.name for p in folder.iterdir()}:
+    if report.get("parts") == [] and not (folder / "motion.glb").exists():
         raise InputError(
             folder / "report.json", "parts", f"nothing to show: {report.get('message', '')}"
         )

@@ -66,10 +66,16 @@ def test_a_cloud_beyond_the_largest_coordinate_is_refused(tmp_path):
         load_surface(tmp_path / "scan.xyz")
 
 
+def unit_normals_but_one(count, row):
+    """``(count, 3)`` normals along +z, the one of ``row`` not a number."""
+    normals = np.tile([0.0, 0.0, 1.0], (count, 1))
+    normals[row] = np.nan
+    return normals
+
+
 def test_a_normal_that_is_not_a_number_is_refused(tmp_path):
     points = spread_points()
-    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
-    normals[7] = np.nan
+    normals = unit_normals_but_one(len(points), 7)
     np.save(tmp_path / "scan.npy", np.hstack([points, normals]))
     with pytest.raises(ValueError, match="normal is not a finite number"):
         load_surface(tmp_path / "scan.npy")
@@ -77,8 +83,7 @@ def test_a_normal_that_is_not_a_number_is_refused(tmp_path):
 
 def test_a_ply_cloud_with_a_normal_that_is_not_a_number_is_refused(tmp_path):
     points = spread_points()
-    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
-    normals[3] = np.nan
+    normals = unit_normals_but_one(len(points), 3)
     vertex = "\n".join(" ".join(f"{v}" for v in row) for row in np.hstack([points, normals]))
     (tmp_path / "scan.ply").write_text(
         "ply\nformat ascii 1.0\n"
