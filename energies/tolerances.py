@@ -352,6 +352,35 @@ DYNAMICS_VIOLATION = 1e-6
 ``m |g|``, for its flight to count as feasible: far above the round-off of a converged
 SQP, far below a force anyone would apply."""
 
+BOUNDARY_FRACTION = 0.99
+"""An interior point's step goes at most this share of the way to where a slack or a
+multiplier would reach zero (more, ``1 - s^T z / F``, as the barrier falls)."""
+
+INTERIOR_CENTRALITY = 1e-2
+"""An interior point's start: each slack at least this share of the obstacles' size."""
+
+PENALTY_SHARE = 0.1
+"""An interior point's merit penalty is raised until the step's model decreases by at
+least this share of the penalty times the infeasibility it removes."""
+
+CURVATURE_SHARE = 0.1
+"""An interior point keeps the spheres' curvature in its Newton matrix where the model's
+curvature along the step stays at least this share of the Gauss-Newton model's (else the
+step might head for a saddle; the step is then taken without it)."""
+
+FILTER_SHARE = 1e-5
+"""An interior point's step is also taken where it removes this share of the
+infeasibility, or lowers the barrier objective by this share of the penalized
+infeasibility."""
+
+INTERIOR_GAP = 1e-10
+"""An interior point has converged where the complementarity ``s^T z`` is below this
+share of the objective (which bounds the objective's distance to the optimum's)."""
+
+INTERIOR_STATIONARITY = 1e-8
+"""...and where the stationarity residual, and the dynamics rows' residual, are below
+this share of the objective's gradient ``2 |phi|_inf``."""
+
 TOUCHING = 1e-6
 """A start sample within this share of the obstacles' size of an obstacle touches it:
 its inequality is active from the first iteration."""

@@ -35,8 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from assembly.dynamics.particle import Particle, solve, solve_best
+from assembly.dynamics.particle import Particle, solve
 from assembly.dynamics.particle_spec import load_spacetime
+from assembly.dynamics.search import solve_best
 
 G = np.array([0.0, 0.0, -9.81])
 

@@ -13,9 +13,11 @@ position change), so that the dynamics rows read
 ``x_{i+1} - 2 x_i + x_{i-1} - phi_i = h^2 g`` with coefficients of order one whatever
 ``h``; ``R`` is ``(m^2 / h^3) sum |phi_i|^2``, a constant times ``sum |phi_i|^2``, whose
 Hessian ``2 I`` the solver uses (the minimizer does not depend on the constant; ``m/h^2``
-would reach 1e10 at n = 100,000). Each SQP iteration solves the quadratic program with
-the constraints linearized by one sparse KKT solve per active-set change
-(``assembly.solvers.sqp.solve_kkt``); with equalities only it is exact at once.
+would reach 1e10 at n = 100,000). Each SQP iteration (``solve``) solves the quadratic
+program with the constraints linearized by one sparse KKT solve per active-set change
+(``assembly.solvers.sqp.solve_kkt``); with equalities only it is exact at once. With
+obstacles, ``assembly.dynamics.search`` runs it over the starts of a coarse copy of the
+problem and ``assembly.dynamics.interior_point`` solves the full one.
 Unknowns are ordered by time (``x_0, x_1, phi_1, x_2, phi_2, ...``), so the KKT matrix
 is banded: the forces are condensed out (their Hessian is diagonal), each multiplier
 sits among its row's samples, and LAPACK's band LU with partial pivoting factors the
@@ -39,10 +41,8 @@ from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
 from assembly.solvers.sqp import solve_kkt, solve_qp
 from energies.implicit import MeshImplicit
 from energies.tolerances import (
-    FEASIBLE_VIOLATION,
     MULTIPLIER_SIGN,
     ON_SAMPLE,
-    PARALLEL_SINE,
     SPACETIME_STEP_TOLERANCE,
     TOUCHING,
 )
@@ -222,6 +222,18 @@ def inequalities(
     """The inequalities ``c >= 0`` at ``x``: values ``c (q,)``, Jacobian ``(q, size)``, and
     the blocks of ``solve_qp``: each row's sample ``(q,)`` and its gradient ``(q, 3)``
     in that sample's position."""
+    values, samples, gradients = inequality_rows(problem, x)
+    jacobian = sp.csr_matrix(
+        (gradients.ravel(), layout.x_columns(samples).ravel(), DIM * np.arange(samples.size + 1)),
+        shape=(samples.size, layout.size),
+    )
+    return values, jacobian, (samples, gradients)
+
+
+def inequality_rows(problem: Particle, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inequalities ``c >= 0`` at ``x (n, 3)``, a row per obstacle and sample (planes,
+    then spheres, then meshes): values ``(q,)``, samples ``(q,)`` and gradients in the
+    sample's position ``(q, 3)``."""
     n = problem.samples
     values, gradients = [], []
     for point, normal in problem.planes:
@@ -239,13 +251,30 @@ def inequalities(
         gradients.append(gradient)
     samples = np.tile(np.arange(n), len(values))
     if not values:
-        return np.zeros(0), sp.csr_matrix((0, layout.size)), (samples, np.zeros((0, DIM)))
-    gradients = np.concatenate(gradients)
-    jacobian = sp.csr_matrix(
-        (gradients.ravel(), layout.x_columns(samples).ravel(), DIM * np.arange(samples.size + 1)),
-        shape=(samples.size, layout.size),
-    )
-    return np.concatenate(values), jacobian, (samples, gradients)
+        return np.zeros(0), samples, np.zeros((0, DIM))
+    return np.concatenate(values), samples, np.concatenate(gradients)
+
+
+def inequality_curvature(
+    problem: Particle, x: np.ndarray, rows: np.ndarray, weights: np.ndarray
+) -> np.ndarray:
+    """``(n, 3, 3)``: per sample, the sum of ``weights (k,)`` times the Hessians in
+    position of the inequality rows ``rows (k,)`` (numbered as ``inequality_rows`` gives
+    them). A plane's Hessian is zero and a sphere's ``(I - u u^T) / d`` at distance
+    ``d`` from its centre along ``u``; a mesh's is left out (its distance's curvature is
+    not at hand), so that the sum is a part of the whole where meshes are near."""
+    n = problem.samples
+    first = n * len(problem.planes)
+    chosen = (rows >= first) & (rows < first + n * len(problem.spheres))
+    sphere, samples = np.divmod(rows[chosen] - first, n)
+    centers = np.array([center for center, _ in problem.spheres]).reshape(-1, DIM)
+    offset = x[samples] - centers[sphere]
+    distance = np.maximum(np.linalg.norm(offset, axis=1), np.finfo(float).tiny)
+    unit = offset / distance[:, None]
+    hessian = (np.eye(DIM) - unit[:, :, None] * unit[:, None, :]) / distance[:, None, None]
+    weighted = (weights[chosen, None, None] * hessian).reshape(-1, DIM * DIM)
+    sums = [np.bincount(samples, weighted[:, k], minlength=n) for k in range(DIM * DIM)]
+    return np.stack(sums, axis=-1).reshape(n, DIM, DIM)
 
 
 def straight_start(problem: Particle) -> np.ndarray:
@@ -260,124 +289,6 @@ def straight_start(problem: Particle) -> np.ndarray:
     at = np.array([times[i] for i, _ in known])
     values = np.array([v for _, v in known])
     return np.stack([np.interp(times, at, values[:, d]) for d in range(DIM)], axis=1)
-
-
-def detour_starts(problem: Particle) -> list[np.ndarray]:
-    """Starting paths for obstacle problems: the straight line, and detours around it.
-
-    The detours add ``A sin(pi s)`` (s from 0 to 1 over the time span) to the straight
-    line, with ``A`` twice the largest obstacle size, along the two directions across
-    the line (in the horizontal plane first, then up, against gravity). The straight
-    line itself is a start only where it clears the obstacles: through them, SQP
-    cannot tell which way out is better (IPOPT fails there too).
-    """
-    line = straight_start(problem)
-    chord = line[-1] - line[0]
-    up = -np.asarray(problem.gravity, dtype=float)
-    up = up / np.linalg.norm(up) if np.linalg.norm(up) > 0 else np.array([0.0, 0.0, 1.0])
-    along = chord / np.linalg.norm(chord) if np.linalg.norm(chord) > 0 else np.cross(up, [1, 0, 0])
-    side = np.cross(up, along)
-    if np.linalg.norm(side) < PARALLEL_SINE:
-        side = np.cross(along, [1.0, 0.0, 0.0] if abs(along[0]) < 0.9 else [0.0, 1.0, 0.0])
-    side /= np.linalg.norm(side)
-    over = np.cross(along, side)
-    sizes = [r for _, r in problem.spheres] + [m.scale for m, _ in problem.meshes]
-    amplitude = 2.0 * max(sizes, default=0.0)
-    bump = np.sin(np.linspace(0.0, np.pi, problem.samples))[:, None]
-    detours = [line + amplitude * bump * d for d in (side, -side, over)]
-    values = inequalities(problem, Layout(problem.samples), line)[0]
-    clear = values.size == 0 or values.min() >= 0
-    return [line, *detours] if clear or amplitude == 0 else detours
-
-
-COARSEST = 51  # samples of the coarsest level of an obstacle problem
-REFINE = 4  # the factor between the sample intervals of successive levels
-
-
-def solve_best(
-    problem: Particle,
-    max_iterations: int = 50,
-    max_seconds: float | None = None,
-    deadline: float | None = None,
-) -> Trajectory:
-    """The best feasible trajectory from ``detour_starts``, found coarse and refined.
-
-    An obstacle problem of more than ``COARSEST`` samples is first solved with about a
-    ``REFINE``-th of its sample intervals (recursively, down to ``COARSEST``, where
-    every start of ``detour_starts`` is solved and the best feasible path kept); the
-    path found is interpolated in time to the full resolution and solved again from
-    there, its touching samples active from the start. The active set then changes
-    only where contacts begin and end, so that each level costs a few sparse solves,
-    and the fine solve stays in the coarse path's basin. ``iterations`` and
-    ``seconds`` count every level and start.
-
-    ``max_seconds`` (or a ``time.perf_counter`` ``deadline``) bounds the whole search:
-    past it no further start or level is begun, the running SQP stops, and the best
-    trajectory so far is returned with ``time_limited`` set.
-    """
-    began = time.perf_counter()
-    if deadline is None and max_seconds is not None:
-        deadline = began + max_seconds
-    obstacles = problem.planes or problem.spheres or problem.meshes
-    if not obstacles or problem.samples <= COARSEST:
-        best, iterations, limited = None, 0, False
-        starts = detour_starts(problem)
-        for k, start in enumerate(starts):
-            trajectory = solve(
-                problem, start=start, max_iterations=max_iterations, deadline=deadline
-            )
-            iterations += trajectory.iterations
-            limited = limited or trajectory.time_limited
-            feasible = trajectory.constraint_violation <= FEASIBLE_VIOLATION
-            if feasible and (best is None or trajectory.objective < best.objective):
-                best = trajectory
-            if k + 1 < len(starts) and _past(deadline):  # starts left that are not tried
-                limited = True
-                break
-        best = best if best is not None else trajectory
-    else:
-        intervals = max(COARSEST - 1, (problem.samples - 1) // REFINE)
-        coarse = solve_best(replace(problem, samples=intervals + 1), max_iterations, None, deadline)
-        times = np.linspace(problem.start, problem.end, problem.samples)
-        start = np.stack([np.interp(times, coarse.t, coarse.x[:, d]) for d in range(DIM)], 1)
-        if coarse.time_limited:
-            best = _trajectory_at(problem, start, began)
-        else:
-            best = solve(
-                problem, start=start, max_iterations=max_iterations, touching=True,
-                deadline=deadline,
-            )  # fmt: skip
-        iterations = coarse.iterations + best.iterations
-        limited = coarse.time_limited or best.time_limited
-    return replace(
-        best,
-        iterations=iterations,
-        seconds=time.perf_counter() - began,
-        time_limited=limited,
-        converged=best.converged and not limited,
-    )
-
-
-def _past(deadline):
-    return deadline is not None and time.perf_counter() >= deadline
-
-
-def _trajectory_at(problem, x, began):
-    """The trajectory of positions ``x (n, 3)`` as they are, with the forces that the
-    dynamics give them: what a search stopped at the time limit returns at a level it
-    did not begin."""
-    layout = Layout(problem.samples)
-    g = np.asarray(problem.gravity, dtype=float)
-    h = problem.step
-    phi = np.zeros_like(x)
-    phi[1:-1] = x[2:] - 2 * x[1:-1] + x[:-2] - h * h * g
-    a_eq, b_eq = linear_constraints(problem, layout)
-    c_eq = a_eq @ layout.join(x, phi) - b_eq
-    c_in = inequalities(problem, layout, x)[0]
-    rows = 3 * (problem.samples - 2)
-    violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)
-    trajectory = _trajectory(problem, x, phi, violation, 0, began, 0.0, [x], False)
-    return replace(trajectory, time_limited=True)
 
 
 def _solve_by_axis(problem):
@@ -466,7 +377,7 @@ def solve(
     active = np.zeros(0, dtype=np.int64)
     if touching:
         c_in = inequalities(problem, layout, x)[0]
-        active = np.flatnonzero(c_in <= TOUCHING * _size(problem))
+        active = np.flatnonzero(c_in <= TOUCHING * size_of(problem))
     while iterations < max_iterations:
         iterations += 1
         c_in, a_in, blocks = inequalities(problem, layout, x)
@@ -495,18 +406,34 @@ def solve(
         if _linear(problem):  # the QP was the problem: its solution is exact where it settled
             converged = settled
             break
-        if _past(deadline):
+        if past(deadline):
             limited = True
             break
     x, phi = layout.split(vector)
-    c_in = inequalities(problem, layout, x)[0]
-    c_eq = a_eq @ vector - b_eq
-    rows = 3 * (n - 2)
-    violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)
-    trajectory = _trajectory(
-        problem, x, phi, violation, iterations, began, setup, history, converged
-    )
+    trajectory = measured(problem, x, phi, iterations, began, setup, history, converged)
     return replace(trajectory, time_limited=limited)
+
+
+def measured(
+    problem: Particle,
+    x: np.ndarray,
+    phi: np.ndarray,
+    iterations: int,
+    began: float,
+    setup: float,
+    history: list[np.ndarray],
+    converged: bool,
+) -> Trajectory:
+    """The ``Trajectory`` of positions ``x (n, 3)`` and scaled forces ``phi (n, 3)``,
+    with its largest violation of the position, velocity and inequality constraints;
+    ``began`` is the ``time.perf_counter`` the solve began at."""
+    layout = Layout(problem.samples)
+    a_eq, b_eq = linear_constraints(problem, layout)
+    c_eq = a_eq @ layout.join(x, phi) - b_eq
+    c_in = inequalities(problem, layout, x)[0]
+    rows = DIM * (problem.samples - 2)
+    violation = max(np.abs(c_eq[rows:]).max(initial=0.0), (-c_in).max(initial=0.0), 0.0)
+    return _trajectory(problem, x, phi, violation, iterations, began, setup, history, converged)
 
 
 def _trajectory(problem, x, phi, violation, iterations, began, setup, history, converged):
@@ -531,7 +458,12 @@ def _trajectory(problem, x, phi, violation, iterations, began, setup, history, c
     )
 
 
-def _size(problem):
+def past(deadline: float | None) -> bool:
+    """Whether the ``time.perf_counter`` ``deadline`` (``None``: none) has passed."""
+    return deadline is not None and time.perf_counter() >= deadline
+
+
+def size_of(problem: Particle) -> float:
     """A length of the problem: the largest obstacle, or 1."""
     sizes = [r for _, r in problem.spheres] + [m.scale for m, _ in problem.meshes]
     return max(sizes, default=1.0)

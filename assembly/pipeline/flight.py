@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from assembly.core.status import Status, time_limit_message
-from assembly.dynamics.particle import Particle, Trajectory, solve, solve_best
+from assembly.dynamics.particle import Particle, Trajectory, solve
 from assembly.dynamics.particle_spec import load_spacetime
+from assembly.dynamics.search import solve_best
 from assembly.io.reports import report_json
 from assembly.pipeline.options import checked_iterations, checked_seconds
 from assembly.pipeline.outputs import check_output, written

@@ -6,6 +6,8 @@ unknowns and constraint rows are ordered by time, LAPACK's band LU with partial
 pivoting costs ``O(N kl (kl + ku))`` with no analysis at all.
 """
 
+from __future__ import annotations
+
 from collections.abc import Callable, Sequence
 from typing import Protocol, Self
 
@@ -74,19 +76,23 @@ class BandedLU:
         self._factor(band)
         return self
 
+    @classmethod
+    def from_pattern(cls, pattern: BandPattern, values: np.ndarray) -> Self:
+        """The factor of the matrix whose entries ``pattern`` places, with ``values``
+        (in the pattern's entry order; repeated entries add up)."""
+        self = cls.__new__(cls)
+        self.size, self.order, self.position = pattern.size, pattern.order, pattern.position
+        self.lower, self.upper, self.height = pattern.lower, pattern.upper, pattern.height
+        band = np.bincount(pattern.index, weights=values, minlength=self.height * self.size)
+        self._factor(band.reshape(self.size, self.height).T)
+        return self
+
     def _start(self, size, order):
         self.size = size
-        self.order = np.asarray(order)
-        self.position = np.empty(size, dtype=np.int64)
-        self.position[self.order] = np.arange(size)
+        self.order, self.position = _positions(size, order)
 
     def _set_width(self, lower, upper):
-        self.lower, self.upper = int(max(lower, 0)), int(max(upper, 0))
-        if max(self.lower, self.upper) > MAX_BANDWIDTH:
-            raise NotBanded(f"half-bandwidth {max(self.lower, self.upper)} in the given order")
-        # gbtrf's storage: A[i, j] at band[lower + upper + i - j, j], with ``lower`` spare
-        # rows on top for the fill that pivoting brings
-        self.height = 2 * self.lower + self.upper + 1
+        self.lower, self.upper, self.height = _widths(lower, upper)
 
     def _factor(self, band):
         self.factor, self.pivots, info = lapack.dgbtrf(
@@ -103,6 +109,60 @@ class BandedLU:
             self.factor, self.lower, self.upper, permuted, self.pivots, overwrite_b=True
         )
         return solution[self.position].reshape(rhs.shape)
+
+
+class BandPattern:
+    """Where each entry of a fixed sparsity pattern goes in band storage, found once.
+
+    ``rows (k,)`` and ``cols (k,)`` of a square ``(size, size)`` matrix, banded under
+    ``order`` (as for ``BandedLU``). A solver whose matrix keeps its pattern and
+    changes its values (an interior point's) factors it with ``BandedLU.from_pattern``
+    at the cost of one ``bincount`` and ``dgbtrf``. Raises ``NotBanded`` as
+    ``BandedLU`` does.
+    """
+
+    def __init__(self, size: int, order: npt.ArrayLike, rows: np.ndarray, cols: np.ndarray) -> None:
+        self.size = size
+        self.order, self.position = _positions(size, order)
+        column = self.position[cols]
+        span = self.position[rows] - column
+        self.lower, self.upper, self.height = _widths(span.max(initial=0), -span.min(initial=0))
+        self.index = self.lower + self.upper + span + self.height * column
+
+
+def kkt_band_order(jacobian: sp.spmatrix) -> np.ndarray:
+    """Order ``(n + m,)`` of the unknowns ``(d (n,), mu (m,))`` of a KKT matrix whose
+    constraint rows are ``jacobian (m, n)``: each multiplier after the unknown at the
+    middle of its row's columns, so that a matrix whose rows each touch a short run of
+    unknowns is banded in that order."""
+    n, m = jacobian.shape[1], jacobian.shape[0]
+    jacobian = sp.csr_matrix(jacobian)
+    counts = np.diff(jacobian.indptr)
+    starts = np.minimum(jacobian.indptr[:-1], max(jacobian.nnz - 1, 0))
+    middle = np.full(m, float(n))  # empty rows go last
+    if jacobian.nnz:
+        low = np.minimum.reduceat(jacobian.indices, starts)
+        high = np.maximum.reduceat(jacobian.indices, starts)
+        middle = np.where(counts > 0, (low + high) / 2.0, middle)
+    return np.argsort(np.concatenate([np.arange(n, dtype=float), middle]), kind="stable")
+
+
+def _positions(size, order):
+    """``order (size,)`` as an array, and the position in it of each row and column."""
+    order = np.asarray(order)
+    position = np.empty(size, dtype=np.int64)
+    position[order] = np.arange(size)
+    return order, position
+
+
+def _widths(lower, upper):
+    """The half-bandwidths, and the height of gbtrf's storage: ``A[i, j]`` sits at
+    ``band[lower + upper + i - j, j]``, with ``lower`` spare rows on top for the fill
+    that pivoting brings. Raises ``NotBanded`` above ``MAX_BANDWIDTH``."""
+    lower, upper = int(max(lower, 0)), int(max(upper, 0))
+    if max(lower, upper) > MAX_BANDWIDTH:
+        raise NotBanded(f"half-bandwidth {max(lower, upper)} in the given order")
+    return lower, upper, 2 * lower + upper + 1
 
 
 def refined_solve(

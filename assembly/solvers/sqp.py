@@ -35,7 +35,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from assembly.core.state import Constraints
-from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
+from assembly.solvers.banded import BandedLU, NotBanded, kkt_band_order, refined_solve
 from assembly.solvers.base import Counted, Iterate, Stop
 from assembly.solvers.newton import marquardt_scaling
 from assembly.solvers.protocols import Options, State
@@ -118,7 +118,7 @@ def solve_kkt(
         [[hessian + sp.diags(e1), jacobian.T], [jacobian, -e2 * sp.identity(m)]],
         format="csc",
     )
-    factor = _factor(regularized, _band_order(jacobian) if banded else None, symmetric=True)
+    factor = _factor(regularized, kkt_band_order(jacobian) if banded else None, symmetric=True)
     solution = factor.solve(rhs)
     for _ in range(refinements):
         solution = solution + factor.solve(rhs - exact @ solution)
@@ -150,7 +150,7 @@ def _solve_condensed(hessian, gradient, jacobian, values, banded):
     rhs = np.concatenate([-gradient[kept], -values + a_cond @ (g_cond * inverse)])
     if banded:
         try:
-            factor = BandedLU(matrix, _band_order(a_kept))
+            factor = BandedLU(matrix, kkt_band_order(a_kept))
         except NotBanded as wide:
             raise np.linalg.LinAlgError(str(wide)) from wide
     else:
@@ -162,23 +162,6 @@ def _solve_condensed(hessian, gradient, jacobian, values, banded):
     step[kept] = solution[: kept.size]
     step[condensed] = -(g_cond + a_cond.T @ y) * inverse
     return KKTSolution(step, -y)
-
-
-def _band_order(jacobian):
-    """Order of the KKT unknowns ``(d, mu)`` with each row's multiplier amid its columns.
-
-    A multiplier goes after the unknown at the middle of its row's columns.
-    """
-    n, m = jacobian.shape[1], jacobian.shape[0]
-    jacobian = sp.csr_matrix(jacobian)
-    counts = np.diff(jacobian.indptr)
-    starts = np.minimum(jacobian.indptr[:-1], max(jacobian.nnz - 1, 0))
-    middle = np.full(m, float(n))  # empty rows go last
-    if jacobian.nnz:
-        low = np.minimum.reduceat(jacobian.indices, starts)
-        high = np.maximum.reduceat(jacobian.indices, starts)
-        middle = np.where(counts > 0, (low + high) / 2.0, middle)
-    return np.argsort(np.concatenate([np.arange(n, dtype=float), middle]), kind="stable")
 
 
 def _factor(matrix, order, symmetric):

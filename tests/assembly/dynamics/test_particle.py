@@ -8,25 +8,15 @@ from assembly.dynamics.particle import (
     AxisSystem,
     Layout,
     Particle,
-    detour_starts,
     inequalities,
+    inequality_curvature,
     solve,
-    solve_best,
 )
+from assembly.dynamics.search import detour_starts, solve_best
+from tests.assembly.dynamics.flights import G, many_spheres, rest_to_rest, round_the_sphere
 from tests.helpers import MESHES, assemble
 
-G = (0.0, 0.0, -9.81)
 CONTINUOUS_REST_TO_REST = 12.0 + 9.81**2  # int |a|^2 (cubic) + |g|^2 over one second
-
-
-def rest_to_rest(n, **extra):
-    return Particle(
-        samples=n,
-        gravity=G,
-        positions=[(0.0, (0, 0, 0)), (1.0, (1, 0, 0))],
-        velocities=[(0.0, (0, 0, 0)), (1.0, (0, 0, 0))],
-        **extra,
-    )
 
 
 def dense_optimum(problem):
@@ -109,11 +99,7 @@ def test_a_single_position_takes_the_minimum_norm_step():
 
 @pytest.fixture(scope="module")
 def obstacle_course():
-    problem = rest_to_rest(
-        101,
-        planes=[(np.zeros(3), np.array([0.0, 0.0, 1.0]))],
-        spheres=[(np.array([0.5, 0.0, 0.1]), 0.3)],
-    )
+    problem = round_the_sphere(101)
     return problem, solve_best(problem)
 
 
@@ -136,11 +122,7 @@ def test_the_better_way_around_the_sphere_is_found(obstacle_course):
 
 @pytest.mark.parametrize("samples", [101, 301])
 def test_coarse_to_fine_finds_the_optimum_of_every_start_at_full_resolution(samples):
-    problem = rest_to_rest(
-        samples,
-        planes=[(np.zeros(3), np.array([0.0, 0.0, 1.0]))],
-        spheres=[(np.array([0.5, 0.0, 0.1]), 0.3)],
-    )
+    problem = round_the_sphere(samples)
     refined = solve_best(problem)
     direct = min(
         (solve(problem, start=start) for start in detour_starts(problem)),
@@ -271,12 +253,29 @@ def test_the_inequality_jacobian_matches_finite_differences():
     )
 
 
-def many_spheres(samples, centers, radii):
-    return rest_to_rest(
-        samples,
+def test_the_spheres_curvature_matches_finite_differences_of_their_gradients():
+    problem = rest_to_rest(
+        7,
         planes=[(np.zeros(3), np.array([0.0, 0.0, 1.0]))],
-        spheres=[(np.asarray(c, float), float(r)) for c, r in zip(centers, radii, strict=True)],
+        spheres=[(np.array([0.5, 0.1, 0.1]), 0.3), (np.array([0.2, -0.1, 0.3]), 0.2)],
     )
+    layout = Layout(problem.samples)
+    x = np.random.default_rng(4).uniform(-1.0, 1.0, size=(problem.samples, 3))
+    count = inequalities(problem, layout, x)[0].size
+    rows = np.arange(1, count, 2)  # some of every kind
+    weights = np.random.default_rng(5).uniform(0.5, 2.0, size=rows.size)
+    curvature = inequality_curvature(problem, x, rows, weights)
+    step = 1e-6
+    numeric = np.zeros((problem.samples, 3, 3))
+    for axis in range(3):
+        moved = [x.copy(), x.copy()]
+        moved[0][:, axis] += step
+        moved[1][:, axis] -= step
+        ahead, behind = (inequalities(problem, layout, m)[2] for m in moved)
+        change = (ahead[1][rows] - behind[1][rows]) * weights[:, None] / (2 * step)
+        np.add.at(numeric[:, :, axis], ahead[0][rows], change)
+    np.testing.assert_allclose(curvature, numeric, atol=1e-6)
+    assert np.abs(curvature).max() > 0.1
 
 
 def test_many_copies_of_an_obstacle_give_the_path_of_one():

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from assembly.solvers.banded import MAX_BANDWIDTH, BandedLU, NotBanded
+from assembly.solvers.banded import MAX_BANDWIDTH, BandedLU, BandPattern, NotBanded
 from assembly.solvers.sqp import independent_rows, solve_kkt
 
 
@@ -27,6 +27,27 @@ def test_band_lu_solves_a_banded_matrix_given_in_shuffled_order():
     np.testing.assert_allclose(
         factor.solve(rhs[:, 0]), np.linalg.solve(matrix.toarray(), rhs[:, 0]), rtol=1e-9
     )
+
+
+def test_a_band_pattern_found_once_factors_each_matrix_of_its_pattern():
+    size = 300
+    order = np.random.default_rng(3).permutation(size)
+    shuffle = sp.csr_matrix((np.ones(size), (order, np.arange(size))), shape=(size, size))
+    pattern_of = sp.coo_matrix(shuffle @ banded_matrix(size, 4, seed=0) @ shuffle.T)
+    rows, cols = pattern_of.row, pattern_of.col
+    pattern = BandPattern(size, order, np.r_[rows, rows[:50]], np.r_[cols, cols[:50]])
+    rhs = np.random.default_rng(4).normal(size=size)
+    for seed in (5, 6):
+        values = np.random.default_rng(seed).normal(size=rows.size + 50)
+        # the repeated entries add up, as in a sum of terms
+        matrix = sp.coo_matrix((values, (np.r_[rows, rows[:50]],
+                                          np.r_[cols, cols[:50]])), shape=(size, size))  # fmt: skip
+        factor = BandedLU.from_pattern(pattern, values)
+        np.testing.assert_allclose(
+            factor.solve(rhs), np.linalg.solve(matrix.toarray(), rhs), rtol=1e-8
+        )
+    with pytest.raises(NotBanded):
+        BandPattern(size, np.arange(size), np.array([0]), np.array([MAX_BANDWIDTH + 1]))
 
 
 def test_band_lu_refuses_wide_and_singular_matrices():
