@@ -31,6 +31,7 @@ from assembly.dynamics.particle import (
 from energies.tolerances import FEASIBLE_VIOLATION, PARALLEL_SINE
 
 COARSEST = 51  # samples of the coarse copy of an obstacle problem
+QUICK_ITERATIONS = 25  # of the interior point on a coarse start, before SQP takes it
 
 
 def detour_starts(problem: Particle) -> list[np.ndarray]:
@@ -101,12 +102,20 @@ def solve_best(
 
 
 def _every_start(problem, max_iterations, deadline):
-    """The best feasible SQP trajectory over ``detour_starts`` (the last one where none
-    is feasible), the iterations of all, and whether the deadline cut the search."""
+    """The best feasible trajectory over ``detour_starts`` (the last one where none is
+    feasible), the iterations of all, and whether the deadline cut the search. Each
+    start is solved by the interior point within ``QUICK_ITERATIONS`` (a start that
+    clears the obstacles converges in about 20), else by SQP from the start again."""
     best, iterations, limited = None, 0, False
     starts = detour_starts(problem)
     for k, start in enumerate(starts):
-        trajectory = solve(problem, start=start, max_iterations=max_iterations, deadline=deadline)
+        trajectory = _quick(problem, start, min(max_iterations, QUICK_ITERATIONS), deadline)
+        if not trajectory.converged and not trajectory.time_limited:
+            quick = trajectory.iterations
+            trajectory = solve(
+                problem, start=start, max_iterations=max_iterations, deadline=deadline
+            )
+            trajectory = replace(trajectory, iterations=quick + trajectory.iterations)
         iterations += trajectory.iterations
         limited = limited or trajectory.time_limited
         feasible = trajectory.constraint_violation <= FEASIBLE_VIOLATION
@@ -118,24 +127,31 @@ def _every_start(problem, max_iterations, deadline):
     return (best if best is not None else trajectory), iterations, limited
 
 
-def _refined(problem, start, max_iterations, deadline):
-    """The interior point's trajectory from ``start (n, 3)``, and SQP's after it where it
-    stopped short of converging by its iterations."""
+def _quick(problem, start, max_iterations, deadline):
+    """The interior point's trajectory from ``start (n, 3)``."""
     began = time.perf_counter()
     interior = solve_interior(problem, start, max_iterations=max_iterations, deadline=deadline)
     trajectory = measured(
         problem, interior.x, interior.phi, interior.iterations, began,
         interior.setup_seconds, interior.history, interior.converged,
     )  # fmt: skip
-    if interior.converged or interior.time_limited:
-        return replace(trajectory, time_limited=interior.time_limited)
+    return replace(trajectory, time_limited=interior.time_limited)
+
+
+def _refined(problem, start, max_iterations, deadline):
+    """The interior point's trajectory from ``start (n, 3)``, and SQP's after it where it
+    stopped short of converging by its iterations."""
+    trajectory = _quick(problem, start, max_iterations, deadline)
+    if trajectory.converged or trajectory.time_limited:
+        return trajectory
     onward = solve(
-        problem, start=interior.x, max_iterations=max_iterations, touching=True, deadline=deadline
-    )
+        problem, start=trajectory.x, max_iterations=max_iterations, touching=True,
+        deadline=deadline,
+    )  # fmt: skip
     return replace(
         onward,
-        iterations=interior.iterations + onward.iterations,
-        history=interior.history + onward.history[1:],
+        iterations=trajectory.iterations + onward.iterations,
+        history=trajectory.history + onward.history[1:],
     )
 
 
