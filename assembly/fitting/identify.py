@@ -17,13 +17,14 @@ points on the part (``inliers``) and the part's ``coverage`` at its best pose (t
 share of the part's surface samples within twice the inlier distance of a scan point).
 The ``FITS`` best screened go on to the rest of their fit (``fit(..., screened=...)``,
 the same fit as from the start, without the retries of a poor fit), so that a scan
-costs about ``SCREENS`` screens and ``FITS`` fits. Screens and fits are ranked alike
-(``ranked``): by inlier share, except that among the parts within ``MARGIN_INLIERS`` of
-the best share (a partial scan of a short straight lies as well on a long one) the most
-covered comes first. ``unknown`` where the best fit has fewer than ``min_inliers``;
-``ambiguous`` where the second of those alike is within ``MARGIN_COVERAGE`` of the
-first's coverage; else ``identified``. A library part's samples and signature are made
-once per process and mesh (``assembly.core.part.derived``).
+costs about ``SCREENS`` screens and ``FITS`` fits. Screens are fitted in the order of
+their inlier share, the most covered first among those within ``MARGIN_INLIERS`` of the
+best (``screen_order``). Fits are ranked by likelihood (``scored``, ``ranked``): how well
+the scan's distances to each part match the scan's noise (estimated from them), with
+coverage as a weight. ``unknown`` where the
+best fit has fewer than ``min_inliers``; ``ambiguous`` where the second's score is within
+``MARGIN_SCORE`` of the first's; else ``identified``. A library part's samples and
+signature are made once per process and mesh (``assembly.core.part.derived``).
 """
 
 import time
@@ -40,12 +41,17 @@ from assembly.core.part import derived, load_mesh
 from assembly.core.status import Status
 from assembly.fitting.signature import HIGH, LOW, diameter, distance, radius_indices, signature
 from assembly.spec.checker import Checker, read_toml
+from energies.losses import robust_scale
+from energies.tolerances import ROBUST_SCALE_FLOOR
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
 DIAMETER_ABOVE, DIAMETER_BELOW = 1.05, 0.6
 SCREENS, FITS = 5, 2
 SIGNATURE_SAMPLES = 4000
-MARGIN_INLIERS, MARGIN_COVERAGE = 0.02, 0.05
+NOISE_TRUNCATION = 3.0  # noise deviations: a point farther from a part is an outlier to it
+COVERAGE_WEIGHT = 1.0  # the score of a part's whole surface covered, in misfit units
+MARGIN_SCORE = 0.05  # parts whose scores are within this of the best are alike
+MARGIN_INLIERS = 0.02  # screens within this share of the best are fitted by coverage
 
 
 def library_of(path: str | Path) -> list[tuple[str, Path]]:
@@ -154,15 +160,52 @@ def candidates(scan: Described, parts: list[Described], count: int = SCREENS) ->
     return [admitted[k] for k in np.argsort(gaps, kind="stable")][:count]
 
 
-def ranked(entries: list[dict]) -> tuple[list[dict], list[dict]]:
-    """Entries (dicts with ``inliers`` and ``coverage``) best first, and the ones alike:
-    by inlier share, except that among those within ``MARGIN_INLIERS`` of the best share
-    (the parts the scan lies on alike) the most covered comes first."""
-    entries = sorted(entries, key=lambda c: (-c["inliers"], c.get("rms", 0.0)))
+def scored(entries: list[dict], distances: list[np.ndarray], floor: float) -> None:
+    """Give each entry its ``noise``, ``misfit`` and ``score`` from the distances of the
+    scan's points to its part at its pose.
+
+    ``noise`` is the robust scale of its distances (``energies.losses.robust_scale``,
+    scan units). The scan's noise is the least of them (the part the scan is of fits it
+    to its noise; a look-alike adds its misfit), at least ``floor``. ``misfit`` is the
+    mean of ``min((d / noise)^2, NOISE_TRUNCATION^2)`` over the points, in that common
+    noise: the negative log-likelihood of the points under Gaussian noise with outliers
+    spread evenly, up to a constant. ``score`` is the misfit less ``COVERAGE_WEIGHT``
+    times the ``coverage``: among parts the scan lies on alike (a partial scan of a
+    short straight lies as well on a long one) the more covered is the better, but no
+    coverage outweighs residuals a third above the noise.
+    """
+    noises = [float(robust_scale(d, floor)) for d in distances]
+    noise = min(noises, default=floor)
+    for entry, gaps, own in zip(entries, distances, noises, strict=True):
+        misfit = float(np.mean(np.minimum((gaps / noise) ** 2, NOISE_TRUNCATION**2)))
+        entry.update(noise=own, misfit=misfit, score=misfit - COVERAGE_WEIGHT * entry["coverage"])
+
+
+def screen_order(entries: list[dict]) -> list[dict]:
+    """Screened entries (dicts with ``inliers`` and ``coverage``) in the order they are
+    fitted: by inlier share, except that among those within ``MARGIN_INLIERS`` of the
+    best share the most covered comes first. A screen's pose is rough (81 and 100 of the
+    scan's points), so its inlier share, not its residuals, tells which parts to fit."""
+    entries = sorted(entries, key=lambda c: -c["inliers"])
     best_share = entries[0]["inliers"] if entries else 0.0
     alike = [c for c in entries if best_share - c["inliers"] <= MARGIN_INLIERS]
     alike.sort(key=lambda c: -c["coverage"])
-    return alike + [c for c in entries if c not in alike], alike
+    return alike + [c for c in entries if c not in alike]
+
+
+def ranked(entries: list[dict]) -> tuple[list[dict], list[dict]]:
+    """Entries (dicts with a ``score``, ``scored``) best first, and the ones within
+    ``MARGIN_SCORE`` of the best."""
+    entries = sorted(entries, key=lambda c: c["score"])
+    best = entries[0]["score"] if entries else 0.0
+    return entries, [c for c in entries if c["score"] - best <= MARGIN_SCORE]
+
+
+def _distances(points, world_from_scan, implicit):
+    """``(n,)``: the distances of the scan's ``points (n, 3)`` to the part, the scan
+    placed in the part's frame by ``world_from_scan (4, 4)``."""
+    placed = points @ world_from_scan[:3, :3].T + world_from_scan[:3, 3]
+    return np.asarray(implicit.implicit(placed)[0], dtype=float)
 
 
 def identify(
@@ -209,7 +252,9 @@ def identify(
         except ValueError as error:
             raise InputError(path, "mesh", str(error)) from None
     parts = [derived(mesh, described_part) for mesh in meshes]
-    chosen = candidates(described_scan(points), parts, screens)
+    scan_described = described_scan(points)
+    floor = ROBUST_SCALE_FLOOR * scan_described.diameter
+    chosen = candidates(scan_described, parts, screens)
     tell = on_stage or (lambda line: None)
     tell(f"described {len(library)} library parts")
     screened = []
@@ -227,8 +272,8 @@ def identify(
             }
         )
     tell(f"screened {len(chosen)} of {len(library)} parts")
-    results = []
-    for entry in ranked(screened)[0][:fits]:
+    results, gaps = [], []
+    for entry in screen_order(screened)[:fits]:
         mesh = meshes[entry["index"]]
         result = fit(
             points, mesh, implicit=implicit_of(mesh), min_inliers=0.0, screened=entry["screen"]
@@ -246,13 +291,13 @@ def identify(
                 "status": result.status,
             }
         )
+        gaps.append(_distances(points, result.world_from_part, implicit_of(mesh)))
         tell(f"fitted {results[-1]['part']}")
+    scored(results, gaps, floor)
     results, alike = ranked(results)
     status = Status.UNKNOWN
     if results and results[0]["inliers"] >= min_inliers:
-        status = Status.IDENTIFIED
-        if len(alike) > 1 and alike[0]["coverage"] - alike[1]["coverage"] <= MARGIN_COVERAGE:
-            status = Status.AMBIGUOUS
+        status = Status.AMBIGUOUS if len(alike) > 1 else Status.IDENTIFIED
     return {
         "command": "identify",
         "status": status,

@@ -53,6 +53,63 @@ def test_a_partial_noisy_scan_is_its_part_and_not_a_look_alike(tmp_path, stem):
     assert np.allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-6)
 
 
+def holed_plate(cells, size, thickness):
+    """A watertight plate of square cells: ``cells (rows, cols)`` bool, True where solid,
+    each ``size`` wide, ``thickness`` thick; an empty cell inside is a through hole."""
+    rows, cols = cells.shape
+    vertices, index, faces = [], {}, []
+
+    def vertex(i, j, k):
+        if (i, j, k) not in index:
+            index[(i, j, k)] = len(vertices)
+            vertices.append((j * size, i * size, k * thickness))
+        return index[(i, j, k)]
+
+    for i, j in zip(*np.nonzero(cells), strict=True):
+        a, b, c, d = (i, j), (i, j + 1), (i + 1, j + 1), (i + 1, j)
+        faces += [[vertex(*a, 1), vertex(*b, 1), vertex(*c, 1)]]
+        faces += [[vertex(*a, 1), vertex(*c, 1), vertex(*d, 1)]]
+        faces += [[vertex(*a, 0), vertex(*c, 0), vertex(*b, 0)]]
+        faces += [[vertex(*a, 0), vertex(*d, 0), vertex(*c, 0)]]
+        for (di, dj), (p, q) in zip(
+            ((-1, 0), (0, 1), (1, 0), (0, -1)), ((a, b), (b, c), (c, d), (d, a)), strict=True
+        ):
+            ni, nj = i + di, j + dj
+            if not (0 <= ni < rows and 0 <= nj < cols and cells[ni, nj]):  # a wall
+                faces += [[vertex(*p, 0), vertex(*q, 0), vertex(*q, 1)]]
+                faces += [[vertex(*p, 0), vertex(*q, 1), vertex(*p, 1)]]
+    return trimesh.Trimesh(np.array(vertices, dtype=float), np.array(faces))
+
+
+@pytest.mark.parametrize("seed", [0, 3, 4])
+def test_a_plate_with_a_hole_beats_a_plain_box_of_its_size_on_its_scan(tmp_path, seed):
+    cells = np.ones((5, 9), dtype=bool)
+    cells[2, 4] = False
+    plate = holed_plate(cells, 25.0, 12.0)
+    assert plate.is_watertight and plate.euler_number == 0  # one through hole
+    box = trimesh.creation.box(extents=plate.extents)
+    box.apply_translation(plate.bounds.mean(axis=0))
+    folder = tmp_path / "library"
+    folder.mkdir()
+    plate.export(folder / "plate.stl")
+    box.export(folder / "box.stl")
+    rng = np.random.default_rng(seed)
+    points, _ = trimesh.sample.sample_surface(plate, 5000, seed=1)
+    axis = rng.normal(size=3)
+    heights = points @ (axis / np.linalg.norm(axis))
+    points = points[heights > np.quantile(heights, 0.3)]
+    turn = trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3]
+    points = points @ turn.T + rng.normal(scale=100.0, size=3)
+    np.save(tmp_path / "scan.npy", points + rng.normal(scale=0.7, size=points.shape))
+    status, output, report = identified(tmp_path, tmp_path / "scan.npy", folder)
+    assert status == 0 and report["status"] == "identified", output
+    best, second = report["candidates"][:2]
+    assert best["part"] == "plate" and second["part"] == "box", output
+    # the box holds nearly as many points, and only the residuals against the noise tell
+    assert second["inliers"] > 0.98 and best["noise"] == pytest.approx(0.7, rel=0.15)
+    assert best["misfit"] < second["misfit"] and best["score"] < second["score"]
+
+
 def test_a_scan_of_nothing_in_the_library_is_unknown(tmp_path):
     folder = library(tmp_path / "library")
     ball = trimesh.creation.icosphere(subdivisions=3, radius=40.0)
