@@ -408,6 +408,16 @@ that a perfect fit or a force-free path still draws."""
 
 # Fitting and spec
 
+SYMMETRY_RATIO = 1e-4
+"""A direction of a fitted pose whose Gauss-Newton curvature is below this share of the
+largest is one the data do not fix (a spin about a round part's axis, a slide along a
+straight): a tessellated cylinder of 64 sides holds its spin at about 1e-6 of its
+largest, a part with a feature far above it."""
+
+SETTLE_SLACK = 1e-9
+"""A Gauss-Newton step up to a symmetry is taken unless the weighted rms distance grows by
+more than this share of itself (round-off)."""
+
 FIT_STEP_TOLERANCE = 1e-7
 """Step below which a fitted pose has stopped moving: radians for the rotation, target
 diagonals for the translation (a fit works in a frame where the target's diagonal is

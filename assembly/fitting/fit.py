@@ -34,7 +34,8 @@ import trimesh
 from assembly.core.status import Status
 from assembly.fitting.measures import INLIER_DISTANCE, inlier_share, pose_error, trimmed_rms
 from assembly.fitting.polish import DEFAULT_LOSS
-from assembly.fitting.refinement import REFINE_ITERATIONS, refine
+from assembly.fitting.precision import settle, symmetry_of
+from assembly.fitting.refinement import REFINE_ITERATIONS, refine, step_tolerance
 from assembly.fitting.screening import Screened
 from assembly.fitting.search import (
     LOOK_AROUND,
@@ -89,6 +90,11 @@ class FitResult:
     path: list = field(default_factory=list)  # poses from the chosen start to the result
     candidates: int = 0
     time_limited: bool = False  # it stopped at its time limit
+    noise: float = 0.0  # the weighted rms of the inliers' distances, target units
+    # (6, 6) of the pose's increment (translation in target units, rotation in radians,
+    # target frame), in the directions the data fix (``assembly.fitting.precision``)
+    covariance: np.ndarray = field(default_factory=lambda: np.zeros((6, 6)))
+    symmetry: str | None = None  # "spin about (x, y, z)", "N equal poses", or none
 
 
 def fit(
@@ -144,7 +150,11 @@ def fit(
     The status is ``poor_fit`` below ``min_inliers``, else ``converged`` where the
     refinement stopped by its rule (a step below ``FIT_STEP_TOLERANCE``, or
     ``CLOUD_STEP_TOLERANCE`` of a point-cloud target's spacing; for another method, a
-    stationary point or no progress), else ``not_converged``.
+    stationary point or no progress), or where the data leave the pose a freedom (a
+    spin about a round part's axis) and the Gauss-Newton step in the others is below
+    that step (``assembly.fitting.precision``), else ``not_converged``. The result
+    gives the noise, the pose's covariance and its ``symmetry``: the freedoms left, or
+    the count of equally good poses of a part with a discrete symmetry.
     """
     _check_options(target_mesh, method, loss, trim, min_inliers)
     began = time.perf_counter()
@@ -257,22 +267,39 @@ class _Inputs:
             self.deadline,
         )
         self.tell(f"refined on {len(points)} samples")
+        tolerance = step_tolerance(implicit, self.target)
+        pose, known, settling = settle(
+            implicit, points, refined.pose, self.loss, self.trim, ROBUST_SCALE_FLOOR, tolerance
+        )
+        if settling:
+            moved = implicit.side_implicit(points @ pose[:3, :3].T + pose[:3, 3])[0]
+            refined = refined._replace(pose=pose, distances=moved[None])
         distances = frame.size * refined.distances
         inliers = inlier_share(distances, self.inlier_distance)
         past = self.deadline is not None and time.perf_counter() >= self.deadline
+        # up to a symmetry, the stopping rule holds where the step is nil in the rest
+        symmetric = len(known.free) > 0 and known.settled(tolerance)
         if inliers < self.min_inliers:
             status = Status.POOR_FIT
         else:
-            status = Status.CONVERGED if refined.converged else Status.NOT_CONVERGED
+            settled = refined.converged or symmetric
+            status = Status.CONVERGED if settled else Status.NOT_CONVERGED
         alternatives = [
             (frame.world(pose), frame.size * value)
             for pose, value in equally_good(searched.candidates, EQUALLY_GOOD_SLACK)
         ]
+        symmetry = symmetry_of(known.free)
+        if symmetry is None and len(alternatives) > 1:
+            symmetry = f"{len(alternatives)} equal poses"
+        lever = refined.pose[:3, :3] @ frame.part_centre  # the world pose turns about it
+        to_world = np.eye(6)
+        to_world[:3, :3] *= frame.size
+        to_world[:3, 3:] = np.cross(np.eye(3), lever)  # dw -> lever x dw, the shift it makes
         result = FitResult(
             world_from_part=frame.world(refined.pose),
             rms=float(np.sqrt(np.mean(distances**2))),
             trimmed_rms=float(trimmed_rms(distances)[0]),
-            iterations=start.iterations + searched.iterations + refined.iterations,
+            iterations=start.iterations + searched.iterations + refined.iterations + settling,
             seconds=time.perf_counter() - began,
             samples=len(points),
             status=status,
@@ -284,5 +311,8 @@ class _Inputs:
             candidates=start.candidates,
             # a refinement that stopped by its rule began in time, after the whole search
             time_limited=past and not refined.converged,
+            noise=frame.size * known.noise,
+            covariance=to_world @ known.covariance @ to_world.T,
+            symmetry=symmetry,
         )
         return result, past

@@ -60,6 +60,15 @@ class Refined(NamedTuple):
     iterations: int
 
 
+def step_tolerance(implicit: NormalizedImplicit, target: trimesh.Trimesh | np.ndarray) -> float:
+    """The step (radians, and target diagonals) below which a fitted pose has stopped:
+    ``FIT_STEP_TOLERANCE``, or on a point cloud ``CLOUD_STEP_TOLERANCE`` of its spacing
+    where that is more, as its nearest point jumps."""
+    if isinstance(target, np.ndarray):
+        return max(FIT_STEP_TOLERANCE, CLOUD_STEP_TOLERANCE * implicit.spacing / implicit.scale)
+    return FIT_STEP_TOLERANCE
+
+
 def refine(
     implicit: NormalizedImplicit,
     points: np.ndarray,
@@ -87,9 +96,7 @@ def refine(
     deadline : a ``time.perf_counter`` time past which the refinement stops
     """
     count = len(points) if method == "newton" else min(len(points), MEDIUM_SAMPLES)
-    tolerance = FIT_STEP_TOLERANCE
-    if isinstance(target, np.ndarray):
-        tolerance = max(tolerance, CLOUD_STEP_TOLERANCE * implicit.spacing / implicit.scale)
+    tolerance = step_tolerance(implicit, target)
     polished = polish_many(
         implicit,
         coherent(points[:count]),

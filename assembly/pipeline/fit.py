@@ -12,6 +12,7 @@ from assembly.core.errors import InputError
 from assembly.core.limits import MAX_MAGNITUDE, file_problem
 from assembly.core.status import time_limit_message
 from assembly.fitting.fit import MIN_INLIERS, FitResult, fit
+from assembly.fitting.precision import plus_minus
 from assembly.fitting.scans import Cloud, load_surface
 from assembly.io.reports import poses_json, report_json
 from assembly.pipeline.options import checked_samples, checked_seconds
@@ -157,15 +158,15 @@ def fit_files(
         "alternatives": [
             {"world_from_part": pose.tolist(), "rms": rms} for pose, rms in result.alternatives
         ],
+        "noise": result.noise,
+        "symmetry": result.symmetry,
+        "covariance": result.covariance.tolist(),
+        "plus_minus": plus_minus(result.covariance),
     }
     limit = time_limit(method, seconds)
     if result.time_limited and limit is not None:
         report["message"] = time_limit_message(limit)
-    note = (
-        f", {len(result.alternatives)} equally good poses (symmetric part)"
-        if result.ambiguous
-        else ""
-    )
+    note = f", noise {result.noise:.3g}" + (f", {result.symmetry}" if result.symmetry else "")
     lines = [
         f"fit {stem} onto {Path(target_path).stem}: {result.status}, rms {result.rms:.3e} "
         f"(nearest 80%: {result.trimmed_rms:.3e}), {100 * result.inliers:.1f}% of "
