@@ -7,14 +7,13 @@ Each seed writes a synthetic site (``assembly.fitting.sites.site_scan``: two wel
 flanges on pipe necks, a floor, four boxes, seen from one scanner, with Gaussian noise
 and a share of outliers over the scene's box). For each flange the scan is cut to a
 sphere of ``--radius`` mm about a point 20 mm (deviation) from its face centre, as a
-point picked in a viewer, and the flange is fitted into it three ways:
+point picked in a viewer, and the flange is fitted into it two ways:
 
 - ``part -> scan``: ``fit(flange, region)``, what ``assemble fit flange.stl region.npy``
-  does: the flange's samples driven onto the scan;
-- ``scan -> part``: ``fit(region, flange)``: the scan's points driven onto the flange;
-- ``two-way``: the first's pose, then the scan's points polished onto the flange from
-  there (``polish.polish_many``, the truncated loss): the global search in the direction
-  that finds the basin, the refinement in the one that the unseen faces do not bias.
+  does: the search drives the flange's samples onto the scan, and the last refinement
+  the scan's points near it onto the flange (``assembly.fitting.seen``);
+- ``scan -> part``: ``fit(region, flange)``: the scan's points driven onto the flange
+  from the start.
 
 Printed: per way, the median and worst over flanges and seeds of the face centre's
 distance from the truth (mm) and of the angle between the face normals (degrees).
@@ -26,12 +25,9 @@ import numpy as np
 import trimesh
 
 from assembly.fitting.fit import fit
-from assembly.fitting.polish import polish_many
 from assembly.fitting.sites import FLANGE, site_scan
-from energies.implicit import MeshImplicit
-from energies.tolerances import ROBUST_SCALE_FLOOR
 
-WAYS = ("part -> scan", "scan -> part", "two-way")
+WAYS = ("part -> scan", "scan -> part")
 
 
 def face_error(world_from_part, centre, normal):
@@ -42,15 +38,9 @@ def face_error(world_from_part, centre, normal):
     return float(np.linalg.norm(placed - centre)), float(angle)
 
 
-def poses(flange, implicit, region):
+def poses(flange, region):
     """The flange's ``world_from_part`` by each of ``WAYS``."""
-    forward = fit(flange, region).world_from_part
-    backward = np.linalg.inv(fit(region, flange).world_from_part)
-    floor = ROBUST_SCALE_FLOOR * float(np.linalg.norm(np.ptp(region, axis=0)))
-    polished = polish_many(
-        implicit, region, np.linalg.inv(forward)[None], 60, "truncated", 0.0, floor
-    )
-    return forward, backward, np.linalg.inv(polished.path[-1, 0])
+    return fit(flange, region).world_from_part, np.linalg.inv(fit(region, flange).world_from_part)
 
 
 def main():
@@ -61,7 +51,6 @@ def main():
     parser.add_argument("--radius", type=float, default=200.0)
     args = parser.parse_args()
     flange = trimesh.load(FLANGE, force="mesh")
-    implicit = MeshImplicit(flange)
     errors = {way: [] for way in WAYS}
     for seed in range(args.seeds):
         site = site_scan(seed, args.noise, args.outliers)
@@ -69,7 +58,7 @@ def main():
         for centre, normal in zip(site.centres, site.normals, strict=True):
             near = centre + rng.normal(scale=20.0, size=3)
             region = site.points[np.linalg.norm(site.points - near, axis=1) <= args.radius]
-            for way, pose in zip(WAYS, poses(flange, implicit, region), strict=True):
+            for way, pose in zip(WAYS, poses(flange, region), strict=True):
                 errors[way].append(face_error(pose, centre, normal))
         print(f"  seed {seed}: {len(site.points)} points", flush=True)
     print(

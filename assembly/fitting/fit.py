@@ -47,6 +47,7 @@ from assembly.fitting.search import (
     equally_good,
     search,
 )
+from assembly.fitting.seen import refine_seen
 from assembly.solvers import time_limit
 from energies.implicit import MeshImplicit, PointsImplicit
 from energies.losses import LOSSES
@@ -189,12 +190,52 @@ def fit(
             break
         inputs.tell(f"a poor fit ({result.inliers:.0%} inliers): searching again")
         start = _begin(part_mesh, target_mesh, samples, seed + len(attempts))
+    best = max(attempts, key=lambda attempt: attempt.inliers)  # the first of the most
+    iterations = sum(attempt.iterations for attempt in attempts)
+    if isinstance(part_mesh, trimesh.Trimesh) and isinstance(target_mesh, np.ndarray):
+        best, refined = _seen_side(best, part_mesh, target_mesh, inputs, samples, seed)
+        iterations += refined
     return replace(
-        max(attempts, key=lambda attempt: attempt.inliers),  # the first of the most
-        iterations=sum(attempt.iterations for attempt in attempts),
+        best,
+        iterations=iterations,
         seconds=time.perf_counter() - began,
-        time_limited=result.time_limited or (again and past),  # no retry begun
+        time_limited=best.time_limited or (again and past),  # no retry begun
     )
+
+
+def _seen_side(result, part, scan, inputs, samples, seed):
+    """``result`` refined by the scan's points onto the part (``assembly.fitting.seen``),
+    its measures taken again at the refined pose (as it was where too few points are
+    near the part), and the iterations of that refinement."""
+    seen = refine_seen(
+        part, scan, result.world_from_part, result.inlier_distance, inputs.loss,
+        inputs.trim, inputs.deadline,
+    )  # fmt: skip
+    if seen is None:
+        return result, 0
+    drawn = part.sample(int(samples), seed=np.random.default_rng(seed))
+    pose = seen.world_from_part
+    distances = inputs.implicit.side_implicit(drawn @ pose[:3, :3].T + pose[:3, 3])[0]
+    inliers = inlier_share(distances, inputs.inlier_distance)
+    if inliers < inputs.min_inliers:
+        status = Status.POOR_FIT
+    else:
+        status = Status.CONVERGED if seen.converged else Status.NOT_CONVERGED
+    symmetry = symmetry_of(seen.precision.free)
+    if symmetry is None and len(result.alternatives) > 1:
+        symmetry = f"{len(result.alternatives)} equal poses"
+    return replace(
+        result,
+        world_from_part=pose,
+        rms=float(np.sqrt(np.mean(distances**2))),
+        trimmed_rms=float(trimmed_rms(distances[None])[0]),
+        status=status,
+        inliers=inliers,
+        path=[*result.path, pose],
+        noise=seen.precision.noise,
+        covariance=seen.precision.covariance,
+        symmetry=symmetry,
+    ), seen.iterations
 
 
 def _untold(line: str) -> None:

@@ -1,7 +1,10 @@
+import json
+
 import numpy as np
 import pytest
 
-from assembly.fitting.sites import NECK_RADIUS, WELD_END, flange_pose, site_scan
+from assembly.fitting.sites import FLANGE, NECK_RADIUS, WELD_END, flange_pose, site_scan
+from tests.helpers import assemble
 
 
 def test_a_flange_pose_puts_its_face_where_asked():
@@ -33,3 +36,27 @@ def test_noise_and_outliers_are_as_asked():
     # with noise, the floor's top points scatter by it (outliers aside: few that low)
     near_floor = np.abs(noisy.points[:, 2]) < 3.0
     assert np.std(noisy.points[near_floor, 2]) == pytest.approx(0.5, rel=0.1)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_flange_fitted_into_a_site_scan_lands_on_its_face(tmp_path, seed):
+    site = site_scan(seed=seed)
+    for k, (centre, normal) in enumerate(zip(site.centres, site.normals, strict=True)):
+        near = centre + np.random.default_rng(k).normal(scale=20.0, size=3)
+        np.save(
+            tmp_path / f"region_{k}.npy",
+            site.points[np.linalg.norm(site.points - near, axis=1) <= 200.0],
+        )
+        status, out, err = assemble(
+            "fit", FLANGE, tmp_path / f"region_{k}.npy", "-o", tmp_path / f"fit_{k}"
+        )
+        assert status == 0 and "converged" in out, out + err
+        report = json.loads((tmp_path / f"fit_{k}" / "report.json").read_text())
+        pose = np.asarray(
+            json.loads((tmp_path / f"fit_{k}" / "poses.json").read_text())["flange_weld_neck"]
+        )
+        facing = pose[:3, :3] @ [0.0, 0.0, -1.0]
+        assert np.linalg.norm(pose[:3, 3] - centre) < 0.5  # mm
+        assert np.degrees(np.arccos(np.clip(facing @ normal, -1.0, 1.0))) < 0.15
+        assert report["noise"] == pytest.approx(0.5, rel=0.2)  # the scan's, estimated
+        assert report["symmetry"] is not None  # a flange without bolt holes is round
