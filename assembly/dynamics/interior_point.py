@@ -166,8 +166,9 @@ def solve_interior(
     at ``BARRIER_START`` times the start's objective over the inequalities' count,
     and falls (``mu <- min(mu / 5, mu^1.5)``, in units of the start's objective) each
     time the barrier problem is solved to ``BARRIER_ACCURACY`` of it, down to a tenth
-    of ``INTERIOR_GAP`` of the objective over that count. Each step is taken by
-    ``_LineSearch``.
+    of ``INTERIOR_GAP`` of the current objective over that count. Each step is taken by
+    ``_LineSearch``. The objective is counted at least ``INTERIOR_GAP`` of the start's
+    (a flight that needs no force converges too).
 
     Converged where, at once: every equality holds and every inequality is met to
     ``FEASIBLE_VIOLATION``; the complementarity ``s^T z`` is below ``INTERIOR_GAP`` of
@@ -191,24 +192,24 @@ def solve_interior(
     search = _LineSearch(barrier)
     dynamics = DIM * (n - 2)
     moving_tolerance = DYNAMICS_VIOLATION * h * h * np.linalg.norm(g)
+    force_floor = INTERIOR_GAP * 2.0 * np.sqrt(unit / max(n - 2, 1))
     history = [x.copy()]
     iterations, converged, limited = 0, False, False
     while True:
         residual = barrier.residual(point)
-        objective = float(np.sum(point.phi**2))
-        scale = max(2.0 * np.abs(point.phi).max(initial=0.0), np.finfo(float).tiny)
+        # the objective and its gradient's size, at least a share of the start's: a
+        # flight that needs no force converges too
+        objective = max(float(np.sum(point.phi**2)), INTERIOR_GAP * unit)
+        scale = max(2.0 * np.abs(point.phi).max(initial=0.0), force_floor)
         stationarity = _stationarity(barrier.system, point) / scale
+        # the dynamics rows' residual as a share of the gradient, or of their round-off
         moving = np.abs(residual[:dynamics]).max(initial=0.0) / max(
-            INTERIOR_STATIONARITY * scale, moving_tolerance
+            scale, moving_tolerance / INTERIOR_STATIONARITY
         )
         fixed = np.abs(residual[dynamics:]).max(initial=0.0)
-        primal = max(
-            INTERIOR_STATIONARITY * moving,
-            fixed / size,
-            np.abs(point.c - point.s).max(initial=0.0) / size,
-        )
+        primal = max(moving, fixed / size, np.abs(point.c - point.s).max(initial=0.0) / size)
         feasible = (
-            moving <= 1.0
+            moving <= INTERIOR_STATIONARITY
             and fixed <= FEASIBLE_VIOLATION
             and (-point.c).max(initial=0.0) <= FEASIBLE_VIOLATION
         )
@@ -223,7 +224,7 @@ def solve_interior(
             break
         centrality = np.abs(point.s * point.z - mu).max(initial=0.0) / unit
         if max(stationarity, primal, centrality * count) <= BARRIER_ACCURACY * mu * count / unit:
-            least = 0.1 * INTERIOR_GAP * unit / count
+            least = 0.1 * INTERIOR_GAP * objective / count
             mu = max(least, min(mu / 5.0, unit * (mu / unit) ** 1.5))
         iterations += 1
         fraction = max(BOUNDARY_FRACTION, 1.0 - mu * count / unit)
@@ -409,4 +410,5 @@ def _boundary(value, step, fraction):
     shrinking = step < 0
     if not shrinking.any():
         return 1.0
-    return float(min(1.0, fraction * np.min(-value[shrinking] / step[shrinking])))
+    with np.errstate(over="ignore"):  # a step of denormals: no bound, as no step
+        return float(min(1.0, fraction * np.min(-value[shrinking] / step[shrinking])))

@@ -2,8 +2,9 @@
 
 An obstacle problem is not convex: the path found depends on its start, and from a
 path through an obstacle no local method can tell which way out is better. So a coarse
-copy of the problem (``COARSEST`` samples) is solved by SQP (``particle.solve``) from
-every start of ``detour_starts``, and the best feasible path kept. It is interpolated
+copy of the problem (``COARSEST`` samples) is solved from every start of
+``detour_starts`` (by the interior point within ``QUICK_ITERATIONS``, else by SQP,
+``particle.solve``), and the best feasible path kept. It is interpolated
 to the full resolution (a cubic spline in time, whose forces are smooth where a
 piecewise-linear path would kink at every coarse sample) and solved from there by the
 interior point (``interior_point.solve_interior``), whose iterations do not grow with
@@ -68,8 +69,8 @@ def solve_best(
     max_seconds: float | None = None,
     deadline: float | None = None,
 ) -> Trajectory:
-    """The best feasible trajectory from ``detour_starts``: coarse by SQP, then fine by
-    the interior point (see the module). ``iterations`` and ``seconds`` count both
+    """The best feasible trajectory from ``detour_starts``: coarse over every start, then
+    fine by the interior point (see the module). ``iterations`` and ``seconds`` count both
     resolutions and every start; ``max_iterations`` bounds each solve.
 
     ``max_seconds`` (or a ``time.perf_counter`` ``deadline``) bounds the whole search:

@@ -95,6 +95,8 @@ class FitResult:
     # (6, 6) of the pose's increment (translation in target units, rotation in radians,
     # target frame), in the directions the data fix (``assembly.fitting.precision``)
     covariance: np.ndarray = field(default_factory=lambda: np.zeros((6, 6)))
+    free: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))  # unit directions
+    # the data leave the pose (a spin about a round part's axis), same increments
     symmetry: str | None = None  # "spin about (x, y, z)", "N equal poses", or none
 
 
@@ -234,8 +236,21 @@ def _seen_side(result, part, scan, inputs, samples, seed):
         path=[*result.path, pose],
         noise=seen.precision.noise,
         covariance=seen.precision.covariance,
+        free=seen.precision.free,
         symmetry=symmetry,
+        time_limited=result.time_limited
+        or (_past_deadline(inputs.deadline) and not seen.converged),
     ), seen.iterations
+
+
+def _unit_rows(rows: np.ndarray) -> np.ndarray:
+    """``rows (k, 6)``, each scaled to length one."""
+    return rows / np.linalg.norm(rows, axis=1, keepdims=True) if len(rows) else rows
+
+
+def _past_deadline(deadline: float | None) -> bool:
+    """Whether the ``time.perf_counter`` ``deadline`` (``None``: none) has passed."""
+    return deadline is not None and time.perf_counter() >= deadline
 
 
 def _untold(line: str) -> None:
@@ -320,11 +335,11 @@ class _Inputs:
         past = self.deadline is not None and time.perf_counter() >= self.deadline
         # up to a symmetry, the stopping rule holds where the step is nil in the rest
         symmetric = len(known.free) > 0 and known.settled(tolerance)
+        settled_any = refined.converged or symmetric
         if inliers < self.min_inliers:
             status = Status.POOR_FIT
         else:
-            settled = refined.converged or symmetric
-            status = Status.CONVERGED if settled else Status.NOT_CONVERGED
+            status = Status.CONVERGED if settled_any else Status.NOT_CONVERGED
         alternatives = [
             (frame.world(pose), frame.size * value)
             for pose, value in equally_good(searched.candidates, EQUALLY_GOOD_SLACK)
@@ -351,9 +366,10 @@ class _Inputs:
             path=list(frame.world(np.array(searched.path + refined.path))),
             candidates=start.candidates,
             # a refinement that stopped by its rule began in time, after the whole search
-            time_limited=past and not refined.converged,
+            time_limited=past and not settled_any,
             noise=frame.size * known.noise,
             covariance=to_world @ known.covariance @ to_world.T,
+            free=_unit_rows(known.free @ to_world.T),
             symmetry=symmetry,
         )
         return result, past

@@ -172,7 +172,7 @@ def scored(entries: list[dict], distances: list[np.ndarray], floor: float) -> No
     spread evenly, up to a constant. ``score`` is the misfit less ``COVERAGE_WEIGHT``
     times the ``coverage``: among parts the scan lies on alike (a partial scan of a
     short straight lies as well on a long one) the more covered is the better, but no
-    coverage outweighs residuals a third above the noise.
+    coverage outweighs residuals ``sqrt(2)`` times the noise (a misfit higher by 1).
     """
     noises = [float(robust_scale(d, floor)) for d in distances]
     noise = min(noises, default=floor)
@@ -184,7 +184,7 @@ def scored(entries: list[dict], distances: list[np.ndarray], floor: float) -> No
 def screen_order(entries: list[dict]) -> list[dict]:
     """Screened entries (dicts with ``inliers`` and ``coverage``) in the order they are
     fitted: by inlier share, except that among those within ``MARGIN_INLIERS`` of the
-    best share the most covered comes first. A screen's pose is rough (81 and 100 of the
+    best share the most covered comes first. A screen's pose is rough (it fits 81, then 100, of the
     scan's points), so its inlier share, not its residuals, tells which parts to fit."""
     entries = sorted(entries, key=lambda c: -c["inliers"])
     best_share = entries[0]["inliers"] if entries else 0.0

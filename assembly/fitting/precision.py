@@ -25,11 +25,13 @@ from energies.tolerances import SETTLE_SLACK, SYMMETRY_RATIO
 POSE_SIZE = 6  # a pose's freedoms: translation and rotation
 NORMAL_95 = 1.959963984540054  # a 95% half-width in standard deviations of a normal
 SETTLE_STEPS = 10  # Gauss-Newton steps at most, up to a symmetry
+FREE_SHARE = 0.01  # of a unit free direction: an axis it moves by more is unbounded
 
 
 @dataclass(frozen=True)
 class Precision:
-    """The precision of a fitted pose, in the fit's frame (lengths in target diagonals).
+    """The precision of a fitted pose (lengths in the units of the points it was taken on:
+    a fit's frame's target diagonals, or the target's units once turned).
 
     ``noise``: the weighted rms of the distances; ``covariance (6, 6)`` of the pose's
     increment (translation, rotation in radians) in the directions the data fix;
@@ -88,7 +90,8 @@ def settle(
     step is below ``tolerance`` (``Precision.settled``) or ``SETTLE_STEPS`` are taken:
     where a refinement ran out of iterations drifting along a symmetry, the rest of the
     pose converges quadratically. Returns the pose, its ``Precision`` and the steps
-    taken. A step that would raise the weighted squared distances is not taken."""
+    taken. A step that would raise the noise (the weighted rms distance, its weights
+    taken again at the new pose) beyond round-off is not taken."""
     known = precision(implicit, points, pose, loss, trim, floor)
     steps = 0
     while steps < SETTLE_STEPS and len(known.free) and not known.settled(tolerance):
@@ -120,12 +123,18 @@ def symmetry_of(free: np.ndarray) -> str | None:
     return ", ".join(words) or None
 
 
-def plus_minus(covariance: np.ndarray) -> dict:
+def plus_minus(covariance: np.ndarray, free: np.ndarray | None = None) -> dict:
     """The 95% half-widths of a fitted pose along each axis of the target's frame, from
     its ``covariance (6, 6)`` (translation in target units, rotation in radians):
-    ``position`` in target units and ``angle`` in degrees, about each axis."""
+    ``position`` in target units and ``angle`` in degrees, about each axis. An axis
+    that a direction of ``free (k, 6)`` (unit, the data leave it) moves by more than
+    ``FREE_SHARE`` is unbounded: ``None``."""
     deviations = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
-    return {
-        "position": (NORMAL_95 * deviations[:3]).tolist(),
-        "angle": np.degrees(NORMAL_95 * deviations[3:]).tolist(),
-    }
+    half = np.r_[NORMAL_95 * deviations[:3], np.degrees(NORMAL_95 * deviations[3:])]
+    moved = (
+        np.zeros(6, dtype=bool)
+        if free is None or not len(free)
+        else (np.abs(free).max(axis=0) > FREE_SHARE)
+    )
+    shown = [None if m else float(h) for h, m in zip(half, moved, strict=True)]
+    return {"position": shown[:3], "angle": shown[3:]}

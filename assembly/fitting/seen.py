@@ -31,13 +31,12 @@ SEEN_ITERATIONS = 60  # of the refinement, at most
 @dataclass(frozen=True)
 class Seen:
     """The refined ``world_from_part (4, 4)``, whether its step rule stopped it (or it
-    settled up to a symmetry), the iterations, the scan points used and the precision
-    (in the part's pose increments, target frame)."""
+    settled up to a symmetry), the iterations, and the precision (in the part's pose
+    increments, target frame and units)."""
 
     world_from_part: np.ndarray
     converged: bool
     iterations: int
-    points: int
     precision: Precision
 
 
@@ -51,30 +50,67 @@ def refine_seen(
     deadline: float | None = None,
 ) -> Seen | None:
     """The scan's points near the part at ``world_from_part (4, 4)`` polished onto
-    ``part`` (its own frame); ``None`` where fewer than seven points are near."""
+    ``part`` (its own frame); ``None`` where fewer than seven points are near.
+
+    The polish, the stopping rule and the precision run in a frame where the near
+    points are centred and the part's diagonal is one, as a fit's do (so that the
+    step tolerance is in part diagonals, and a rotation's lever is the part's size,
+    not the scan's distance from its origin); the precision is then turned into the
+    increments of ``world_from_part``.
+    """
     implicit = MeshImplicit(part)
     part_from_world = np.linalg.inv(world_from_part)
     local = scan @ part_from_world[:3, :3].T + part_from_world[:3, 3]
     near = np.abs(implicit.side_implicit(local)[0]) <= SEEN_BAND * inlier_distance
-    points = scan[near]
-    if len(points) <= 6:
+    if near.sum() <= 6:
         return None
-    floor = ROBUST_SCALE_FLOOR * implicit.scale
+    size, centre = implicit.scale, scan[near].mean(axis=0)
+    points = (scan[near] - centre) / size
+    start = part_from_world.copy()
+    start[:3, 3] = (part_from_world[:3, :3] @ centre + part_from_world[:3, 3]) / size
+    scaled = _Scaled(implicit)
     polished = polish_many(
-        implicit, points, part_from_world[None], SEEN_ITERATIONS, loss, trim, floor,
+        scaled, points, start[None], SEEN_ITERATIONS, loss, trim, ROBUST_SCALE_FLOOR,
         FIT_STEP_TOLERANCE, deadline,
     )  # fmt: skip
     pose, known, steps = settle(
-        implicit, points, polished.path[-1, 0], loss, trim, floor, FIT_STEP_TOLERANCE
+        scaled, points, polished.path[-1, 0], loss, trim, ROBUST_SCALE_FLOOR, FIT_STEP_TOLERANCE
     )
     converged = bool(polished.converged[0]) or (
         len(known.free) > 0 and known.settled(FIT_STEP_TOLERANCE)
     )
-    result = np.linalg.inv(pose)
+    found = pose.copy()  # part from world, in millimetres
+    found[:3, 3] = size * pose[:3, 3] - pose[:3, :3] @ centre
+    unscaled = np.eye(6)
+    unscaled[:3, :3] *= size
+    unscaled[:3, 3:] = np.cross(np.eye(3), pose[:3, :3] @ centre)  # dw turns the centre
+    known = _changed(known, unscaled, size)
+    result = np.linalg.inv(found)
     return Seen(
-        result, converged, int(polished.iterations[0]) + steps, len(points),
-        _inverted(known, result, pose),
-    )  # fmt: skip
+        result, converged, int(polished.iterations[0]) + steps, _inverted(known, result, found)
+    )
+
+
+class _Scaled:
+    """A mesh's implicit in its frame scaled by its diagonal (``scale`` 1)."""
+
+    scale = 1.0
+
+    def __init__(self, implicit: MeshImplicit) -> None:
+        self.implicit, self.size = implicit, implicit.scale
+
+    def side_implicit(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distances ``(m,)`` (diagonals) and gradients ``(m, 3)`` at ``points (m, 3)``."""
+        value, gradient = self.implicit.side_implicit(self.size * points)
+        return value / self.size, gradient
+
+
+def _changed(known: Precision, change: np.ndarray, length: float) -> Precision:
+    """``known`` in other increments ``change (6, 6) @ old``, lengths times ``length``."""
+    free = known.free @ change.T
+    free = free / np.linalg.norm(free, axis=1, keepdims=True) if len(free) else free
+    covariance = change @ known.covariance @ change.T
+    return Precision(length * known.noise, covariance, free, change @ known.step)
 
 
 def _inverted(known: Precision, world_from_part: np.ndarray, part_from_world: np.ndarray):
@@ -86,6 +122,4 @@ def _inverted(known: Precision, world_from_part: np.ndarray, part_from_world: np
     change[:3, :3] = -rotation
     change[:3, 3:] = -rotation @ np.cross(np.eye(3), part_from_world[:3, 3])
     change[3:, 3:] = -rotation
-    free = known.free @ change.T
-    free = free / np.linalg.norm(free, axis=1, keepdims=True) if len(free) else free
-    return Precision(known.noise, change @ known.covariance @ change.T, free, change @ known.step)
+    return _changed(known, change, 1.0)

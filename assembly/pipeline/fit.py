@@ -161,7 +161,7 @@ def fit_files(
         "noise": result.noise,
         "symmetry": result.symmetry,
         "covariance": result.covariance.tolist(),
-        "plus_minus": plus_minus(result.covariance),
+        "plus_minus": plus_minus(result.covariance, result.free),
     }
     limit = time_limit(method, seconds)
     if result.time_limited and limit is not None:

@@ -76,3 +76,21 @@ def test_it_stops_at_its_iteration_limit_and_deadline_unconverged():
     assert len(result.history) == 4
     result, _ = flown(problem, start, deadline=time.perf_counter())
     assert result.time_limited and not result.converged and result.iterations == 0
+
+
+def test_a_start_far_above_the_optimum_and_a_flight_needing_no_force_converge():
+    problem = round_the_sphere(101)
+    t = np.linspace(0.0, 1.0, problem.samples)
+    start = np.column_stack([t, 0.45 * np.sin(np.pi * t), 0 * t])
+    start[1:-1] += np.random.default_rng(0).normal(scale=0.01, size=(problem.samples - 2, 3))
+    result, trajectory = flown(problem, start, max_iterations=100)
+    assert result.converged and trajectory.constraint_violation <= 1e-8
+    # round the sphere (123.47) or, from this rough start, over it (139.43): both optima
+    assert min(abs(trajectory.objective - 123.47), abs(trajectory.objective - 139.43)) < 0.05
+    still = Particle(
+        samples=51, gravity=(0.0, 0.0, 0.0),
+        positions=[(0.0, (0, 0, 0)), (1.0, (0, 0, 0))], velocities=[(0.0, (0, 0, 0))],
+        planes=[(np.zeros(3), np.array([0.0, 0.0, 1.0]))],
+    )  # fmt: skip
+    result, trajectory = flown(still, np.zeros((51, 3)), max_iterations=100)
+    assert result.converged and trajectory.objective < 1e-12
