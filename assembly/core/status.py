@@ -16,6 +16,7 @@ interrupted (Ctrl-C)                        130
 """
 
 import enum
+import time
 
 
 class Status(enum.StrEnum):
@@ -64,3 +65,8 @@ INTERRUPTED = 130  # Ctrl-C
 def time_limit_message(seconds: float) -> str:
     """The report's ``message`` for a command its time limit stopped."""
     return f"stopped at the time limit of {seconds:g} s"
+
+
+def past(deadline: float | None) -> bool:
+    """Whether the ``time.perf_counter`` ``deadline`` (``None``: none) has passed."""
+    return deadline is not None and time.perf_counter() >= deadline

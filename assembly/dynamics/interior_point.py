@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from assembly.core.status import past
 from assembly.dynamics.axis_system import DIM
 from assembly.dynamics.obstacle_system import ObstacleSystem
 from assembly.dynamics.particle import (
@@ -219,7 +220,7 @@ def solve_interior(
             break
         if iterations >= max_iterations:
             break
-        if deadline is not None and time.perf_counter() >= deadline:
+        if past(deadline):
             limited = True
             break
         centrality = np.abs(point.s * point.z - mu).max(initial=0.0) / unit

@@ -36,6 +36,7 @@ import numpy.typing as npt
 import scipy.sparse as sp
 
 from assembly.core.state import Constraints
+from assembly.core.status import past
 from assembly.dynamics.axis_system import DIM, AxisSystem
 from assembly.solvers.banded import BandedLU, NotBanded, refined_solve
 from assembly.solvers.sqp import solve_kkt, solve_qp
@@ -456,11 +457,6 @@ def _trajectory(problem, x, phi, violation, iterations, began, setup, history, c
         history=history,
         converged=converged,
     )
-
-
-def past(deadline: float | None) -> bool:
-    """Whether the ``time.perf_counter`` ``deadline`` (``None``: none) has passed."""
-    return deadline is not None and time.perf_counter() >= deadline
 
 
 def size_of(problem: Particle) -> float:

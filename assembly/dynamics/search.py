@@ -18,6 +18,7 @@ from dataclasses import replace
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from assembly.core.status import past
 from assembly.dynamics.interior_point import solve_interior
 from assembly.dynamics.particle import (
     Layout,
@@ -25,7 +26,6 @@ from assembly.dynamics.particle import (
     Trajectory,
     inequalities,
     measured,
-    past,
     solve,
     straight_start,
 )

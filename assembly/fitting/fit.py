@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import trimesh
 
-from assembly.core.status import Status
+from assembly.core.status import Status, past
 from assembly.fitting.measures import INLIER_DISTANCE, inlier_share, pose_error, trimmed_rms
 from assembly.fitting.polish import DEFAULT_LOSS
 from assembly.fitting.precision import settle, symmetry_of
@@ -185,10 +185,10 @@ def fit(
     )
     attempts = []
     while True:
-        result, past = inputs.attempt(start)
+        result, late = inputs.attempt(start)
         attempts.append(result)
         again = result.status is Status.POOR_FIT and len(attempts) <= retries
-        if not again or past:
+        if not again or late:
             break
         inputs.tell(f"a poor fit ({result.inliers:.0%} inliers): searching again")
         start = _begin(part_mesh, target_mesh, samples, seed + len(attempts))
@@ -201,7 +201,7 @@ def fit(
         best,
         iterations=iterations,
         seconds=time.perf_counter() - began,
-        time_limited=best.time_limited or (again and past),  # no retry begun
+        time_limited=best.time_limited or (again and late),  # no retry begun
     )
 
 
@@ -238,19 +238,8 @@ def _seen_side(result, part, scan, inputs, samples, seed):
         covariance=seen.precision.covariance,
         free=seen.precision.free,
         symmetry=symmetry,
-        time_limited=result.time_limited
-        or (_past_deadline(inputs.deadline) and not seen.converged),
+        time_limited=result.time_limited or (past(inputs.deadline) and not seen.converged),
     ), seen.iterations
-
-
-def _unit_rows(rows: np.ndarray) -> np.ndarray:
-    """``rows (k, 6)``, each scaled to length one."""
-    return rows / np.linalg.norm(rows, axis=1, keepdims=True) if len(rows) else rows
-
-
-def _past_deadline(deadline: float | None) -> bool:
-    """Whether the ``time.perf_counter`` ``deadline`` (``None``: none) has passed."""
-    return deadline is not None and time.perf_counter() >= deadline
 
 
 def _untold(line: str) -> None:
@@ -332,7 +321,7 @@ class _Inputs:
             refined = refined._replace(pose=pose, distances=moved[None])
         distances = frame.size * refined.distances
         inliers = inlier_share(distances, self.inlier_distance)
-        past = self.deadline is not None and time.perf_counter() >= self.deadline
+        late = past(self.deadline)
         # up to a symmetry, the stopping rule holds where the step is nil in the rest
         symmetric = len(known.free) > 0 and known.settled(tolerance)
         settled_any = refined.converged or symmetric
@@ -347,10 +336,7 @@ class _Inputs:
         symmetry = symmetry_of(known.free)
         if symmetry is None and len(alternatives) > 1:
             symmetry = f"{len(alternatives)} equal poses"
-        lever = refined.pose[:3, :3] @ frame.part_centre  # the world pose turns about it
-        to_world = np.eye(6)
-        to_world[:3, :3] *= frame.size
-        to_world[:3, 3:] = np.cross(np.eye(3), lever)  # dw -> lever x dw, the shift it makes
+        world = known.changed(frame.increments(refined.pose), frame.size)
         result = FitResult(
             world_from_part=frame.world(refined.pose),
             rms=float(np.sqrt(np.mean(distances**2))),
@@ -366,10 +352,10 @@ class _Inputs:
             path=list(frame.world(np.array(searched.path + refined.path))),
             candidates=start.candidates,
             # a refinement that stopped by its rule began in time, after the whole search
-            time_limited=past and not settled_any,
-            noise=frame.size * known.noise,
-            covariance=to_world @ known.covariance @ to_world.T,
-            free=_unit_rows(known.free @ to_world.T),
+            time_limited=late and not settled_any,
+            noise=world.noise,
+            covariance=world.covariance,
+            free=world.free,
             symmetry=symmetry,
         )
-        return result, past
+        return result, late

@@ -60,6 +60,23 @@ class Normalized(NamedTuple):
         )
         return out
 
+    def local(self, world_from_part: np.ndarray) -> np.ndarray:
+        """The pose ``(4, 4)`` in this frame of ``world_from_part (4, 4)`` (the inverse
+        of ``world``)."""
+        out = np.array(world_from_part, dtype=float)
+        rotation = out[:3, :3]
+        out[:3, 3] = (out[:3, 3] - self.target_centre + rotation @ self.part_centre) / self.size
+        return out
+
+    def increments(self, pose: np.ndarray) -> np.ndarray:
+        """``(6, 6)``: the increments (translation, rotation; target frame) of
+        ``world(pose)`` from those of ``pose (4, 4)`` in this frame. A turn ``dw`` turns
+        the part's centre, which shifts the world pose by ``(R c) x dw``."""
+        change = np.eye(6)
+        change[:3, :3] *= self.size
+        change[:3, 3:] = np.cross(np.eye(3), pose[:3, :3] @ self.part_centre)
+        return change
+
     def implicit(self, implicit: MeshImplicit | PointsImplicit) -> "NormalizedImplicit":
         """The target's ``implicit`` (target frame) queried in this frame."""
         return NormalizedImplicit(implicit, self)

@@ -60,6 +60,19 @@ def robust_weights(
     return weights / distances.shape[1]
 
 
+def fit_rows(
+    implicit: SideImplicit, points: np.ndarray, rotations: np.ndarray, translations: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The fit energy's residuals of ``K`` poses: the distances ``(K, m)`` of the samples
+    ``points (m, 3)`` placed by ``rotations (K, 3, 3)`` and ``translations (K, 3)``, and
+    their Jacobians ``(K, m, 6)`` in the increments (translation, rotation) of each pose."""
+    offsets = points @ rotations.transpose(0, 2, 1)
+    value, gradient = implicit.side_implicit((offsets + translations[:, None]).reshape(-1, 3))
+    gradient = gradient.reshape(offsets.shape)
+    jacobian = np.concatenate([gradient, np.cross(offsets, gradient)], axis=2)
+    return value.reshape(offsets.shape[:2]), jacobian
+
+
 def polish_many(
     implicit: SideImplicit,
     points: np.ndarray,
@@ -91,15 +104,8 @@ def polish_many(
     whether its step rule stopped it.
     """
 
-    def evaluate(rotations, translations):
-        offsets = points @ rotations.transpose(0, 2, 1)
-        value, gradient = implicit.side_implicit((offsets + translations[:, None]).reshape(-1, 3))
-        gradient = gradient.reshape(offsets.shape)
-        jacobian = np.concatenate([gradient, np.cross(offsets, gradient)], axis=2)
-        return value.reshape(offsets.shape[:2]), jacobian
-
     return solve_poses(
-        evaluate,
+        lambda rotations, translations: fit_rows(implicit, points, rotations, translations),
         lambda distances: robust_weights(distances, loss, trim, floor),
         poses[:, :3, :3],
         poses[:, :3, 3],

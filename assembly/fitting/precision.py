@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from assembly.fitting.polish import SideImplicit, robust_weights
+from assembly.fitting.polish import SideImplicit, fit_rows, robust_weights
 from energies.tolerances import SETTLE_SLACK, SYMMETRY_RATIO
 
 POSE_SIZE = 6  # a pose's freedoms: translation and rotation
@@ -44,6 +44,15 @@ class Precision:
     free: np.ndarray
     step: np.ndarray
 
+    def changed(self, change: np.ndarray, length: float) -> "Precision":
+        """This precision in other increments, ``change (6, 6)`` times these, with its
+        lengths (the noise) times ``length``."""
+        free = self.free @ change.T
+        if len(free):
+            free = free / np.linalg.norm(free, axis=1, keepdims=True)
+        covariance = change @ self.covariance @ change.T
+        return Precision(length * self.noise, covariance, free, change @ self.step)
+
     def settled(self, tolerance: float) -> bool:
         """Whether the step is below ``tolerance`` in translation and in rotation."""
         return bool(
@@ -63,9 +72,8 @@ def precision(
     """The ``Precision`` of ``pose (4, 4)`` (target from part, the fit's frame) for the
     part's samples ``points (m, 3)`` on the target ``implicit``, weighted as the fit
     weighs them (``polish.robust_weights`` with ``loss``, ``trim`` and ``floor``)."""
-    offsets = points @ pose[:3, :3].T
-    distances, gradients = implicit.side_implicit(offsets + pose[:3, 3])
-    jacobian = np.concatenate([gradients, np.cross(offsets, gradients)], axis=1)
+    distances, jacobian = fit_rows(implicit, points, pose[None, :3, :3], pose[None, :3, 3])
+    distances, jacobian = distances[0], jacobian[0]
     weights = robust_weights(distances[None], loss, trim, floor)[0] * len(points)
     counted = float(weights.sum())
     noise = float(np.sqrt(weights @ distances**2 / max(counted - POSE_SIZE, 1.0)))

@@ -19,9 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from assembly.core.part import implicit_of
+from assembly.fitting.normalized import Normalized
 from assembly.fitting.polish import polish_many
 from assembly.fitting.precision import Precision, settle
-from energies.implicit import MeshImplicit
 from energies.tolerances import FIT_STEP_TOLERANCE, ROBUST_SCALE_FLOOR
 
 SEEN_BAND = 3.0  # inlier distances from the placed part: the scan points refined on it
@@ -58,20 +59,17 @@ def refine_seen(
     not the scan's distance from its origin); the precision is then turned into the
     increments of ``world_from_part``.
     """
-    implicit = MeshImplicit(part)
+    implicit = implicit_of(part)
     part_from_world = np.linalg.inv(world_from_part)
     local = scan @ part_from_world[:3, :3].T + part_from_world[:3, 3]
     near = np.abs(implicit.side_implicit(local)[0]) <= SEEN_BAND * inlier_distance
     if near.sum() <= 6:
         return None
-    size, centre = implicit.scale, scan[near].mean(axis=0)
-    points = (scan[near] - centre) / size
-    start = part_from_world.copy()
-    start[:3, 3] = (part_from_world[:3, :3] @ centre + part_from_world[:3, 3]) / size
-    scaled = _Scaled(implicit)
+    frame = Normalized.of(scan[near], part.vertices)
+    points, scaled = frame.part(scan[near]), frame.implicit(implicit)
     polished = polish_many(
-        scaled, points, start[None], SEEN_ITERATIONS, loss, trim, ROBUST_SCALE_FLOOR,
-        FIT_STEP_TOLERANCE, deadline,
+        scaled, points, frame.local(part_from_world)[None], SEEN_ITERATIONS, loss, trim,
+        ROBUST_SCALE_FLOOR, FIT_STEP_TOLERANCE, deadline,
     )  # fmt: skip
     pose, known, steps = settle(
         scaled, points, polished.path[-1, 0], loss, trim, ROBUST_SCALE_FLOOR, FIT_STEP_TOLERANCE
@@ -79,38 +77,12 @@ def refine_seen(
     converged = bool(polished.converged[0]) or (
         len(known.free) > 0 and known.settled(FIT_STEP_TOLERANCE)
     )
-    found = pose.copy()  # part from world, in millimetres
-    found[:3, 3] = size * pose[:3, 3] - pose[:3, :3] @ centre
-    unscaled = np.eye(6)
-    unscaled[:3, :3] *= size
-    unscaled[:3, 3:] = np.cross(np.eye(3), pose[:3, :3] @ centre)  # dw turns the centre
-    known = _changed(known, unscaled, size)
+    found = frame.world(pose)  # part from world
+    known = known.changed(frame.increments(pose), frame.size)
     result = np.linalg.inv(found)
     return Seen(
         result, converged, int(polished.iterations[0]) + steps, _inverted(known, result, found)
     )
-
-
-class _Scaled:
-    """A mesh's implicit in its frame scaled by its diagonal (``scale`` 1)."""
-
-    scale = 1.0
-
-    def __init__(self, implicit: MeshImplicit) -> None:
-        self.implicit, self.size = implicit, implicit.scale
-
-    def side_implicit(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Distances ``(m,)`` (diagonals) and gradients ``(m, 3)`` at ``points (m, 3)``."""
-        value, gradient = self.implicit.side_implicit(self.size * points)
-        return value / self.size, gradient
-
-
-def _changed(known: Precision, change: np.ndarray, length: float) -> Precision:
-    """``known`` in other increments ``change (6, 6) @ old``, lengths times ``length``."""
-    free = known.free @ change.T
-    free = free / np.linalg.norm(free, axis=1, keepdims=True) if len(free) else free
-    covariance = change @ known.covariance @ change.T
-    return Precision(length * known.noise, covariance, free, change @ known.step)
 
 
 def _inverted(known: Precision, world_from_part: np.ndarray, part_from_world: np.ndarray):
@@ -122,4 +94,4 @@ def _inverted(known: Precision, world_from_part: np.ndarray, part_from_world: np
     change[:3, :3] = -rotation
     change[:3, 3:] = -rotation @ np.cross(np.eye(3), part_from_world[:3, 3])
     change[3:, 3:] = -rotation
-    return _changed(known, change, 1.0)
+    return known.changed(change, 1.0)
