@@ -241,6 +241,16 @@ PART_RANK_TOLERANCE = 1e-6
 """Singular values of a part's block of the null vectors (orthonormal columns) below
 this are not freedoms of the part."""
 
+NULL_RANK = 1e-9
+"""Singular values of a route's Jacobian (unknowns in their typical sizes) below this
+share of the largest are directions the constraints leave free (a family, a pipe's
+roll): a change of the fitted poses moves the route along them only as its member is
+chosen, and a family's member is walked along them to the one nearest the starts."""
+
+NEAREST_STEP_TOLERANCE = 1e-9
+"""A step along a family that moves no unknown by more than this share of its typical
+size ends the walk to the member nearest the starts."""
+
 ROTATION_TOLERANCE = 1e-4
 """Singular values of a freedom's rotation part (radians per unit of scaled motion)
 below this make it a translation: a turn about an axis farther than 10,000 part sizes

@@ -12,6 +12,23 @@ MESHES = ROOT / "meshes"
 REAL = MESHES / "real"  # the real meshes of meshes/real/SOURCES.md
 
 
+FACING_NOZZLES = """
+[parts.tank_nozzle]
+kind = "pipe"
+size = "2"
+length = 100.0
+fixed = true
+
+[parts.pump_nozzle]
+kind = "pipe"
+size = "2"
+length = 100.0
+fixed = true
+position = [0.0, 0.0, 1000.4]
+rotation = [180.0, 0.0, 0.0]
+"""  # two fixed NPS 2 stubs whose outlets face each other 800.4 mm apart, for routes
+
+
 def assemble(*args, cwd=None, timeout=300):
     """``(exit status, stdout, stderr)`` of ``python -m assembly.cli ...``; raises
     ``subprocess.TimeoutExpired`` past ``timeout`` seconds."""

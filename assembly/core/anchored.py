@@ -24,7 +24,11 @@ DEFAULT_START_SHARE = 0.1  # of the pull, on a parameter whose start is a defaul
 class Anchored:
     """``problem`` with its free parameters pulled toward their start values by a
     weight ``weight`` (length units), those of field-fit parts excepted (they take up
-    what the others leave); every other member is the problem's."""
+    what the others leave); every other member is the problem's.
+
+    ``pull (k, n)`` is the pull's rows' Jacobian: one row per pulled parameter, its
+    weight over its span in that parameter's column.
+    """
 
     def __init__(self, problem: Problem, weight: float) -> None:
         self.problem = problem
@@ -40,7 +44,7 @@ class Anchored:
         share = np.where(given, 1.0, DEFAULT_START_SHARE)
         self._scale = weight * share / np.where(np.isfinite(span), span, typical)
         count = int(free.sum())
-        self._pull = sp.csr_matrix(
+        self.pull = sp.csr_matrix(
             (self._scale, (np.arange(count), problem.parameter_column[free])),
             shape=(count, problem.size),
         )
@@ -48,19 +52,20 @@ class Anchored:
     def __getattr__(self, name: str):
         return getattr(self.problem, name)
 
-    def _rows(self, state: State) -> np.ndarray:
+    def pull_rows(self, state: State) -> np.ndarray:
+        """``(k,)``: the pull's residual rows at ``state`` (length units)."""
         return self._scale * (state.parameters[self._free] - self._centre)
 
     def evaluate(self, state: State) -> tuple[np.ndarray, sp.csr_matrix]:
         """The problem's ``(r, J)`` with the pull's rows below."""
         residual, jacobian = self.problem.evaluate(state)
-        return np.concatenate([residual, self._rows(state)]), sp.vstack(
-            [jacobian, self._pull], format="csr"
+        return np.concatenate([residual, self.pull_rows(state)]), sp.vstack(
+            [jacobian, self.pull], format="csr"
         )
 
     def residual(self, state: State) -> np.ndarray:
         """The problem's residual with the pull's rows below."""
-        return np.concatenate([self.problem.residual(state), self._rows(state)])
+        return np.concatenate([self.problem.residual(state), self.pull_rows(state)])
 
     def jacobian(self, state: State) -> sp.csr_matrix:
         """The Jacobian of ``residual``."""

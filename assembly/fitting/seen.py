@@ -26,7 +26,7 @@ from assembly.fitting.precision import Precision, settle
 from energies.tolerances import FIT_STEP_TOLERANCE, ROBUST_SCALE_FLOOR
 
 SEEN_BAND = 3.0  # inlier distances from the placed part: the scan points refined on it
-SEEN_ITERATIONS = 60  # of the refinement, at most
+SEEN_ITERATIONS = 200  # of the refinement, at most
 
 
 @dataclass(frozen=True)

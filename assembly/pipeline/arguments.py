@@ -12,7 +12,7 @@ from assembly.core.limits import file_problem
 from assembly.io.folders import WRITTEN
 from assembly.viz import VIEWS
 
-DEMOS = {"loop": "demo.toml", "closure": "closure.toml"}
+DEMOS = ("loop", "closure", "scan")
 METHODS = "newton (default), cg, sd, sqp or nlopt:<ALGORITHM>"
 INPUTS = ("spec", "part", "target", "scan", "library", "manifest")  # the options naming inputs
 
@@ -136,7 +136,8 @@ def parser(refusing: bool = False) -> argparse.ArgumentParser:
         nargs="?",
         default="loop",
         choices=DEMOS,
-        help="loop: the pipe loop (default); closure: a rolling offset cut to length",
+        help="loop: the pipe loop (default); closure: a rolling offset cut to length; "
+        "scan: a spool cut to fit two flanges found in a site scan",
     )
     _output(demo)
     demo.add_argument("--no-render", action="store_true", help="solve and write, draw nothing")

@@ -63,8 +63,10 @@ def solved_spec(
     solved = solve(prepared, max_seconds, progress)
     problem, result = solved.problem, solved.result
     spec = prepared.spec
-    rounded = None if solved.rounding.misfit is None else fabrication(spec)
-    _, status = earned(spec, problem, prepared.placement, result, solved.tolerance, rounded)
+    rounded = solved.rounding.misfit is not None
+    _, status = earned(
+        spec, problem, prepared.placement, result, solved.tolerance, fabrication(spec), rounded
+    )
     layout = None
     if from_layout:
         layout = dict(zip(problem.names, spec.world_from_part, strict=True))

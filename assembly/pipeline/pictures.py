@@ -17,13 +17,15 @@ def assembly(
     view: str,
     labels: dict[str, str] | bool,
     progress: Progress,
+    scans: list[np.ndarray] | None = None,
 ) -> Path:
-    """``assembly.png``: the parts at their poses, off-screen."""
+    """``assembly.png``: the parts at their poses, off-screen, among the points of
+    ``scans`` (``(n, 3)`` each, world frame)."""
     from assembly.viz import pictures
 
     path = folder / "assembly.png"
     progress.line(f"rendering {path}")
-    pictures.render(parts, poses, path, title=title, view=view, labels=labels)
+    pictures.render(parts, poses, path, title=title, view=view, labels=labels, scans=scans or [])
     return path
 
 

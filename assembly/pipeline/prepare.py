@@ -18,6 +18,7 @@ from assembly.spec import build_problem, load_spec
 from assembly.spec.building import Placement
 from assembly.spec.parts import UNITS
 from assembly.spec.reading import Spec
+from assembly.spec.scan_parts import ScanFit
 from assembly.spec.snap import TWIST_STEP_DEG, snap_mates
 from energies.tolerances import ANGLE_TOLERANCE_DEG, DEFAULT_TOLERANCE, FABRICATION_TOLERANCE_MM
 
@@ -44,7 +45,7 @@ def prepare(
     """Read, snap and build a spec; every failure is an ``InputError``. ``method`` and
     ``snap`` override the spec's ``[solver]``."""
     with stage(progress, f"read {spec_path}"):
-        spec = load_spec(spec_path)
+        spec = load_spec(spec_path, lambda fitted: _told(progress, fitted))
     name = spec.solver.get("method", DEFAULT_METHOD) if method is None else method
     where = "--method" if method is not None else "solver.method"
     try:
@@ -61,6 +62,15 @@ def prepare(
         problem, placement = build_problem(spec)
     _check_hard(spec, problem, solver, name)
     return Prepared(spec, problem, placement, name)
+
+
+def _told(progress: Progress, fitted: ScanFit) -> None:
+    """Tell ``progress`` of a fit into a scan as it ends."""
+    result = fitted.made
+    progress.line(
+        f"fitted {fitted.name} into {fitted.scan.name} ({result.status}, "
+        f"{fitted.points} points): {result.seconds:.1f} s"
+    )
 
 
 def _check_hard(spec: Spec, problem: Problem, solver: object, name: str) -> None:

@@ -21,6 +21,7 @@ from assembly.pipeline.progress import SILENT, Progress, iterations, stage
 from assembly.pipeline.run_report import parameter_report, parameter_status, run_report
 from assembly.pipeline.run_summary import captions, run_lines
 from assembly.pipeline.summary import Summary
+from assembly.pipeline.uncertainty import half_widths
 from assembly.piping.cutlist import BOM_COLUMNS, CUTLIST_COLUMNS, csv_text, cutlist
 from assembly.piping.pcf import pcf_text
 from assembly.piping.rounding import Rounding, solve_rounded, solved_parts
@@ -32,13 +33,16 @@ from energies.tolerances import residual_limit
 class Solved:
     """A prepared spec solved: the rounding (its continuous and rounded solves), the
     final problem and result, the parts as solved (generated parts at their solved
-    parameters), and the energy tolerance the solve used."""
+    parameters), the energy tolerance the solve used, and the 95% half-widths of the
+    free parameters where the route hangs on parts fitted into scans (``{name: mm or
+    degrees}``, ``assembly.pipeline.uncertainty``)."""
 
     rounding: Rounding
     problem: Problem
     result: SolveResult
     parts: list[Part]
     tolerance: float
+    widths: dict[str, float]
 
 
 @dataclass
@@ -73,9 +77,11 @@ def solve(
         )
     problem, result = rounding.problem, rounding.result
     parts = prepared.spec.parts
+    widths = {}
     if problem.parameters:
         parts = solved_parts(problem, result.state, rounding.continuous.state)
-    return Solved(rounding, problem, result, parts, tolerance)
+        widths = half_widths(prepared.spec, rounding)
+    return Solved(rounding, problem, result, parts, tolerance, widths)
 
 
 def run_spec(
@@ -105,11 +111,12 @@ def run_spec(
             prepared.placement,
             result,
             solved.tolerance,
-            None if solved.rounding.misfit is None else fabrication(spec),
+            fabrication(spec),
+            rounded=solved.rounding.misfit is not None,
         )
-    rows = cutlist(solved.parts)
+    rows = cutlist(solved.parts, solved.widths)
     if rows:
-        report["parameters"] = parameter_report(solved.rounding, rows)
+        report["parameters"] = parameter_report(solved.rounding, rows, solved.widths)
         report["status"] = parameter_status(report)
     lines = run_lines(report)
     if rows and not Status(report["status"]).success:
@@ -136,7 +143,14 @@ def run_spec(
         shown = captions(report) if labels else False
         if render:
             pictures.assembly(
-                summary.folder, solved.parts, result.poses or {}, spec.name, view, shown, progress
+                summary.folder,
+                solved.parts,
+                result.poses or {},
+                spec.name,
+                view,
+                shown,
+                progress,
+                [scan.points for scan in spec.scans.values()],
             )
         if animate:
             path = [problem.poses(record.state) for record in result.history]

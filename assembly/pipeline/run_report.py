@@ -10,16 +10,19 @@ from assembly.core.elimination import NotFactored, unconnected
 from assembly.core.problem import Problem
 from assembly.core.state import State
 from assembly.core.status import Status
+from assembly.fitting.precision import plus_minus
 from assembly.pipeline.run_summary import SIDES, constraint_label
 from assembly.piping.cutlist import bill_of_materials
 from assembly.piping.fabrication import Fabrication, Misfit
 from assembly.piping.rounding import Rounding
-from assembly.solvers.result import SolveResult
+from assembly.solvers.result import SolveResult, Termination
 from assembly.spec.building import Placement
 from assembly.spec.reading import Spec
 from assembly.spec.rolls import free_rolls
 from assembly.spec.snap import unmatched_ports
 from energies.tolerances import residual_limit
+
+COMPROMISES = (Termination.STATIONARY, Termination.SMALL_STEP)  # a least-squares end
 
 
 def constraint_report(
@@ -28,14 +31,16 @@ def constraint_report(
     residuals: list[np.ndarray],
     errors: list,
     limit: float,
-    fabrication: Fabrication | None = None,
+    fabrication: Fabrication,
+    rounded: bool = False,
 ) -> list[dict]:
     """A table per constraint of the spec: its type, sides, largest residual, and where
     its kind has them, what it misses by: ``position_error`` (the spec's length units),
     ``position_offset`` (its world vector from side ``b`` to side ``a``) and
     ``angle_error`` (degrees), from ``problem.instance_errors``. It is
-    ``satisfied`` where its residual is within ``limit``, or, for a rounded route
-    (``fabrication`` given), where it misses by no more than the fitter takes up."""
+    ``satisfied`` where its residual is within ``limit``, or, for a mate (and for every
+    constraint of a ``rounded`` route), where it misses by no more than the fitter takes
+    up (``fabrication``): a joint ``within_tolerance``."""
     out = []
     worst = placement.residuals(residuals).tolist()
     positions, angles, offsets = placement.errors(errors)
@@ -47,8 +52,10 @@ def constraint_report(
             if key in constraint.keys and not isinstance(constraint.keys[key], list):
                 entry[key] = constraint.keys[key]
         satisfied = residual <= limit
-        if fabrication is not None:
-            satisfied = satisfied or Misfit(position or 0.0, angle or 0.0).within(fabrication)
+        if rounded or constraint.type == "mate":
+            within = Misfit(position or 0.0, angle or 0.0).within(fabrication)
+            satisfied = satisfied or within
+            entry["within_tolerance"] = bool(within)
         entry.update(residual=residual, satisfied=bool(satisfied))
         if position is not None:
             entry["position_error"] = position
@@ -103,11 +110,13 @@ def earned(
     placement: Placement,
     result: SolveResult,
     tolerance: float,
-    fabrication: Fabrication | None = None,
+    fabrication: Fabrication,
+    rounded: bool = False,
 ) -> tuple[list[dict], Status]:
     """The ``constraint_report`` of a solved spec and the status its solve earned: the
-    solver's where every constraint is satisfied, else ``not_converged``; a rounded
-    route (``fabrication`` given) that stopped with every joint within it is
+    solver's where every constraint is satisfied, else ``not_converged``; a solve that
+    stopped where it could make no more progress, with energy left (``COMPROMISES``),
+    where every constraint is satisfied, its joints within ``fabrication``, is
     ``converged``."""
     constraints = constraint_report(
         spec,
@@ -116,14 +125,46 @@ def earned(
         problem.instance_errors(cast(State, result.state)),
         residual_limit(tolerance),
         fabrication,
+        rounded,
     )
     status = result.status
     satisfied = all(c["satisfied"] for c in constraints)
-    if fabrication is not None and status is Status.CONFLICTING and satisfied:
+    if result.termination in COMPROMISES and satisfied:
         status = Status.CONVERGED
     elif status is Status.CONVERGED and not satisfied:
         status = Status.NOT_CONVERGED
     return constraints, status
+
+
+def fit_report(spec: Spec) -> list[dict]:
+    """The report's ``fits``: each fit into a scan (``assembly.spec.scan_parts``) with its
+    status, the region searched, its rms, inliers, estimated noise (the spec's length
+    units), 95% half-widths (``plus_minus``: position in length units, angles in
+    degrees, ``None`` along a symmetry) and the symmetry it leaves."""
+    out = []
+    for fitted in spec.fits:
+        result = fitted.made
+        out.append(
+            {
+                "part": fitted.name,
+                "target": f"{fitted.scan.name}.points",
+                "status": result.status,
+                "near": None if fitted.near is None else fitted.near.tolist(),
+                "radius": fitted.radius,
+                "points": fitted.points,
+                "samples": result.samples,
+                "rms": result.rms,
+                "inliers": result.inliers,
+                "inlier_distance": result.inlier_distance,
+                "noise": result.noise,
+                "symmetry": result.symmetry,
+                "plus_minus": plus_minus(result.covariance, result.free),
+                "world_from_part": result.world_from_part.tolist(),
+                "iterations": result.iterations,
+                "seconds": result.seconds,
+            }
+        )
+    return out
 
 
 def run_report(
@@ -132,17 +173,19 @@ def run_report(
     placement: Placement,
     result: SolveResult,
     tolerance: float,
-    fabrication: Fabrication | None = None,
+    fabrication: Fabrication,
+    rounded: bool = False,
 ) -> dict:
     """The report of a solved spec, its ``status`` earned: ``converged`` only where the
     stopping rule held and every constraint is satisfied; then ``unconnected`` where a
     part is tied to nothing, ``underconstrained`` where freedoms are left.
 
-    A rounded route (``fabrication`` given) cannot close exactly: its solve stops where
-    the gradient vanishes with what rounding leaves, and it converges where every joint
-    misses by no more than ``fabrication``."""
+    A ``rounded`` route, or one hung on fitted parts, may not close exactly: its solve
+    stops where the gradient vanishes with what is left, and it converges where every
+    joint misses by no more than ``fabrication`` (``fabrication``: its length in the
+    spec's units, its angle in degrees)."""
     state = cast(State, result.state)
-    constraints, status = earned(spec, problem, placement, result, tolerance, fabrication)
+    constraints, status = earned(spec, problem, placement, result, tolerance, fabrication, rounded)
     left = freedoms(spec, problem, placement, state, tolerance)
     report = {
         "command": "run",
@@ -157,12 +200,21 @@ def run_report(
         "seconds": result.seconds,
         "message": result.message,
         "constraints": constraints,
+        "fabrication": {
+            "length": fabrication.length,
+            "angle": float(np.degrees(fabrication.angle)),
+        },
         "snapped": [{"a": c.keys["a"], "b": c.keys["b"]} for c in spec.constraints if c.snapped],
         "fixed": [name for name, fixed in zip(problem.names, problem.fixed, strict=True) if fixed],
     }
     report.update(left)
     report["unconnected"] = unconnected(problem)
     report["placed"], report["unreached"] = spec.placed, spec.unreached
+    if spec.fits:
+        report["fits"] = fits = fit_report(spec)
+        failed = [f["status"] for f in fits if not Status(f["status"]).success]
+        if failed:
+            report["status"] = status = Status(failed[0])
     if spec.solver.get("snap", 0.0) > 0:
         report["unmatched_ports"] = unmatched_ports(spec)
     if report["unconnected"] and status is Status.CONVERGED:
@@ -174,10 +226,14 @@ def run_report(
     return report
 
 
-def parameter_report(rounding: Rounding, rows: list[dict]) -> dict:
+def parameter_report(
+    rounding: Rounding, rows: list[dict], half_widths: dict[str, float] | None = None
+) -> dict:
     """The report's ``parameters``: each free parameter solved (continuous and as cut, the
-    bound it is held at), the misfit that rounding leaves and the parameter to free,
-    the cut list and the bill of materials."""
+    bound it is held at, and where ``half_widths`` give it, its 95% half-width
+    ``plus_minus`` in its unit), the misfit that rounding leaves and the parameter to
+    free, the cut list and the bill of materials."""
+    half_widths = half_widths or {}
     first, last = cast(State, rounding.continuous.state), cast(State, rounding.result.state)
     problem = rounding.original
     at_first = dict(problem.active_bounds(first))
@@ -197,6 +253,7 @@ def parameter_report(rounding: Rounding, rows: list[dict]) -> dict:
                 "bound_value": None
                 if bound is None
                 else parameter.shown(parameter.lower if bound == "min" else parameter.upper),
+                "plus_minus": half_widths.get(problem.parameter_name(k)),
             }
         )
     misfit = rounding.misfit

@@ -23,11 +23,13 @@ def run_lines(report: dict) -> list[str]:
         f"{report['iterations']} iterations, {report['seconds']:.3f} s"
         + (f"; {report['message']}" if "time limit" in report.get("message", "") else ""),
     ]
+    lines += fit_lines(report)
     if worst is not None:
         sides = " ".join(str(worst[k]) for k in SIDES if k in worst)
         lines.append(
             f"worst constraint: {worst['type']} {sides}: {miss(worst, report.get('units'))}"
         )
+    lines += beyond_lines(report)
     lines += freedom_lines(report)
     if report.get("unreached"):
         lines.append(
@@ -48,6 +50,45 @@ def run_lines(report: dict) -> list[str]:
         fits = report["status"] in ("converged", "underconstrained")
         lines += parameter_lines(report["parameters"], report.get("units"), worst, fits)
     return lines
+
+
+def fit_lines(report: dict) -> list[str]:
+    """A line per fit into a scan: its status, the points searched, the noise, the 95%
+    half-widths of the pose (largest over the axes the data fix) and its symmetry."""
+    unit = report.get("units") or "length units"
+    lines = []
+    for fitted in report.get("fits", []):
+        position = [v for v in fitted["plus_minus"]["position"] if v is not None]
+        angle = [v for v in fitted["plus_minus"]["angle"] if v is not None]
+        half = ([f"{max(position):.2g} {unit}"] if position else []) + (
+            [f"{max(angle):.2g}°"] if angle else []
+        )
+        lines.append(
+            f"fit {fitted['part']} into {fitted['target']}: {fitted['status']}, "
+            f"{fitted['points']} scan points, noise {fitted['noise']:.2g} {unit}"
+            + (f", ± {' and '.join(half)} (95%)" if half else "")
+            + (f", {fitted['symmetry']}" if fitted["symmetry"] else "")
+        )
+    return lines
+
+
+def beyond_lines(report: dict) -> list[str]:
+    """The joints beyond the fabrication tolerances, each with its miss."""
+    beyond = [
+        c
+        for c in report["constraints"]
+        if c.get("within_tolerance") is False and not c["satisfied"]
+    ]
+    if not beyond:
+        return []
+    unit = report.get("units") or "length units"
+    tolerance = report["fabrication"]
+    named = [f"{c['type']} {c.get('a')}-{c.get('b')} {miss(c, unit)}" for c in beyond[:LISTED]]
+    more = f"; and {len(beyond) - LISTED} more" if len(beyond) > LISTED else ""
+    return [
+        f"{plural(len(beyond), 'joint')} beyond the fabrication tolerances "
+        f"({tolerance['length']:g} {unit}, {tolerance['angle']:g}°): " + "; ".join(named) + more
+    ]
 
 
 def miss(constraint: dict, units: str | None) -> str:
@@ -205,10 +246,11 @@ def _joined(names: list[str]) -> str:
 
 def cut(row: dict) -> str:
     """A cut list row's cut as ``cutlist.csv`` writes it: a pipe's length, an elbow's
-    angle."""
+    angle, each with its half-width where it has one."""
+    half = row.get("plus_minus")
     if row["kind"] != "pipe":
-        return f"{row['angle']}°"
-    text = f"cut {row['cut_length']} mm"
+        return f"{row['angle']}°" + ("" if half is None else f" ± {half:g}°")
+    text = f"cut {row['cut_length']} mm" + ("" if half is None else f" ± {half:g} mm")
     if row["field_fit"]:
         text += ", field fit"
     elif row["cut_length"] != row["length"]:

@@ -8,11 +8,13 @@ pipe's ``length`` is the length solved for with every free parameter continuous,
 ``FIELD_FIT_PRECISION`` (the same as ``length`` where the length is given as a
 number); an elbow has its ``angle`` (degrees, as cut: a free angle without a step to
 ``ANGLE_PRECISION``) and its bend ``radius``, and no length. Lengths in millimetres.
+``plus_minus`` is the 95% half-width of the solved length (mm) or angle (degrees) where
+the route hangs on parts fitted into scans, else empty.
 """
 
 import csv
 import io
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from assembly.core.part import Part
@@ -27,15 +29,21 @@ CUTLIST_COLUMNS = (
     "angle",
     "radius",
     "field_fit",
+    "plus_minus",
 )
 BOM_COLUMNS = ("kind", "size", "schedule", "angle", "radius", "count", "total_length")
 FIELD_FIT_PRECISION = 1  # decimals of a millimetre a field-fit piece is given to
 ANGLE_PRECISION = 2  # decimals of a degree a trimmed elbow's angle is given to
+PLUS_MINUS_PRECISION = 3  # decimals of a millimetre or a degree a half-width is given to
 
 
-def cutlist(parts: Iterable[Part]) -> list[dict[str, Any]]:
+def cutlist(
+    parts: Iterable[Part], half_widths: Mapping[str, float] | None = None
+) -> list[dict[str, Any]]:
     """A row (dict by ``CUTLIST_COLUMNS``) per part to supply (see the module), in part
-    order."""
+    order; ``half_widths`` (``{parameter name: 95% half-width}``, mm and degrees) gives
+    the ``plus_minus`` of the free ones."""
+    half_widths = half_widths or {}
     rows = []
     for part in parts:
         made = part.catalogue
@@ -53,6 +61,9 @@ def cutlist(parts: Iterable[Part]) -> list[dict[str, Any]]:
                 "angle": None if pipe else _angle(part),
                 "radius": None if pipe else _shown(made["radius"]),
                 "field_fit": made["field_fit"],
+                "plus_minus": _half(
+                    half_widths.get(f"{part.name}.{'length' if pipe else 'angle'}")
+                ),
             }
         )
     return rows
@@ -71,6 +82,11 @@ def _angle(part: Part) -> float:
     angle = part.catalogue["angle"]
     free = part.shape is not None and part.shape.parameters[0].step is None
     return round(float(angle), ANGLE_PRECISION) if free else _shown(angle)
+
+
+def _half(value: float | None) -> float | None:
+    """A half-width to a thousandth (of a millimetre or a degree)."""
+    return None if value is None else round(float(value), PLUS_MINUS_PRECISION)
 
 
 def _shown(value):

@@ -27,11 +27,12 @@ from assembly.core.anchored import Anchored
 from assembly.core.elimination import NotFactored
 from assembly.core.problem import Problem
 from assembly.solvers import SolveResult, Termination
-from energies.tolerances import ANCHOR_FUNCTION_TOLERANCE
+from energies.tolerances import ANCHOR_FUNCTION_TOLERANCE, NEAREST_STEP_TOLERANCE, NULL_RANK
 
 ANCHOR_WEIGHT = 1.0  # length units: the energy of moving a parameter across its range
 MAX_PREFERRED_TRIALS = 16  # members with preferred angles tried, nearest first
 NEAREST_PER_ANGLE = 3  # an angle's preferred values combined, nearest the solution first
+NEAREST_STEPS = 20  # steps along a family toward the member nearest the starts, at most
 
 Solve = Callable[..., SolveResult]  # (problem, state=None) -> SolveResult
 
@@ -99,6 +100,42 @@ def _candidates(problem: Problem, family: list[str], values: np.ndarray):
     return indices, combinations
 
 
+def nearest_member(problem: Problem, result: SolveResult, solve: Solve) -> list[SolveResult]:
+    """The solves that walk to the member of a family nearest the starts, from
+    ``result`` (a member that closes), the last of them there (none where ``result``
+    is):
+    steps along the family (the null directions of the Jacobian, unknowns in their
+    typical sizes) that take the pull (``Anchored``) to its least there, each closed
+    again by an exact solve, until a step moves no unknown by more than
+    ``NEAREST_STEP_TOLERANCE`` of its size (``NEAREST_STEPS`` at most). The pulled solve
+    alone stops where the pull is flat along the family, which would leave the member to
+    the start; this takes it to the one the starts name."""
+    anchored = Anchored(problem, ANCHOR_WEIGHT)
+    scale = problem.variable_scale()
+    solves: list[SolveResult] = []
+    for _ in range(NEAREST_STEPS):
+        state = result.state
+        _, values, right = np.linalg.svd(problem.jacobian(state).toarray() * scale)
+        rank = int(np.count_nonzero(values > NULL_RANK * values.max(initial=0.0)))
+        null = right[rank:].T
+        if not null.shape[1]:
+            break
+        along, *_ = np.linalg.lstsq(
+            anchored.pull.toarray() @ (scale[:, None] * null),
+            -anchored.pull_rows(state),
+            rcond=None,
+        )
+        step = null @ along
+        if np.abs(step).max(initial=0.0) <= NEAREST_STEP_TOLERANCE:
+            break
+        closed = solve(problem, state=problem.retract(state, scale * step))
+        if closed.termination is not Termination.CONVERGED:
+            break
+        solves.append(closed)
+        result = closed
+    return solves
+
+
 def solve_member(problem: Problem, solve: Solve, limit: float, tolerance: float) -> Member:
     """The continuous solve of ``problem`` (see the module): ``solve(problem, state=...)``
     makes one solve, ``limit`` is the residual under which a constraint holds and
@@ -112,6 +149,10 @@ def solve_member(problem: Problem, solve: Solve, limit: float, tolerance: float)
     if result.termination is Termination.TIME_LIMIT or not _closes(result, limit):
         return member
     member.family = family_of(problem, result, tolerance)
+    walked = nearest_member(problem, result, solve) if member.family else []
+    if walked:
+        member.solves += walked
+        member.result = result = walked[-1]
     indices, combinations = _candidates(problem, member.family, result.state.parameters)
     for combination in combinations:
         values = result.state.parameters.copy()

@@ -111,10 +111,21 @@ def _named(message, raw):
     return message
 
 
+def _not_scan(check, spec, name, where):
+    """An ``InputError`` where ``name`` is a scan part: only a fit into it names it."""
+    if isinstance(name, str) and name in spec.scans:
+        check.fail(
+            where,
+            f"part {name!r} is a scan: it is fixed, and only a fit names it, as its target "
+            f'(target = "{name}.points")',
+        )
+
+
 def _split(check, spec, reference, where):
     if not isinstance(reference, str) or "." not in reference:
         check.fail(where, f'expected "part.feature", got {show(reference)}')
     part_name, feature = reference.split(".", 1)
+    _not_scan(check, spec, part_name, where)
     index = spec.index.get(part_name)
     if index is None:
         names = list(spec.index)
@@ -141,6 +152,7 @@ def _missing(check, part, name, kinds, where):
 
 
 def _part_reference(check, spec, reference, where):
+    _not_scan(check, spec, reference, where)
     index = spec.index.get(reference) if isinstance(reference, str) else None
     if index is None:
         names = list(spec.index)

@@ -37,6 +37,7 @@ PART_KEYS = frozenset(
         "surfaces",
         "scale",
         "units",
+        "scan",
         *GENERATED_KEYS,
     }
 )
@@ -169,7 +170,7 @@ def _numbers(check, raw, shape, wheres, limit=MAX_MAGNITUDE):
     raise AssertionError("a bad number was not found")
 
 
-def _scale(check, table, where, units):
+def scale_of(check: Checker, table: dict, where: str, units: str | None) -> float:
     """A part's ``scale``, or the ratio of its ``units`` to the assembly's; 1 by default."""
     if "scale" in table and "units" in table:
         check.fail(where, "give scale or units, not both")
@@ -233,7 +234,7 @@ def read_parts(
             ports = own_ports if table.get("ports") == "auto" else {**ports, **own_ports}
             points = {**points, **own_points}
             surfaces = {**surfaces, **own_surfaces}
-        factor = _scale(check, table, where, units)
+        factor = scale_of(check, table, where, units)
         if factor != 1.0 and catalogue is not None:
             check.fail(f"{where}.scale", "a part of a kind is in millimetres already")
         if factor != 1.0:

@@ -7,6 +7,7 @@ a kind, units and start poses) are read first, then each constraint is checked a
 resolved against them (``assembly.spec.constraints``).
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,8 +18,9 @@ from assembly.core.part import Part
 from assembly.spec.checker import Checker, read_toml, show
 from assembly.spec.constraints import Constraint, read_constraint
 from assembly.spec.kinds import check_kind
-from assembly.spec.parts import UNITS, read_parts
+from assembly.spec.parts import NAME, UNITS, read_parts, scale_of
 from assembly.spec.placing import placing
+from assembly.spec.scan_parts import Scan, ScanFit, fit_scans, is_scan_fit, read_scan, read_scan_fit
 
 POSE_KEYS = frozenset({"position", "rotation", "transform"})
 SOLVER_KEYS = frozenset(
@@ -57,6 +59,8 @@ class Spec:
     placed: list = field(default_factory=list)
     unreached: list = field(default_factory=list)
     units: str | None = None
+    scans: dict[str, Scan] = field(default_factory=dict)
+    fits: list[ScanFit] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.index = {part.name: i for i, part in enumerate(self.parts)}
@@ -78,8 +82,10 @@ class Spec:
         return constraint
 
 
-def load_spec(path: str | Path) -> Spec:
-    """Read and check a spec file; returns a ``Spec`` or raises ``InputError``."""
+def load_spec(path: str | Path, on_fit: Callable[[ScanFit], None] | None = None) -> Spec:
+    """Read and check a spec file; returns a ``Spec`` or raises ``InputError``. The
+    parts that fits into scans place are fitted here, each told to ``on_fit`` as it
+    ends."""
     path = Path(path)
     document = read_toml(path)
     check = Checker(path)
@@ -112,19 +118,42 @@ def load_spec(path: str | Path) -> Spec:
     parts_table = check.table(document.get("parts", {}), "parts")
     if not parts_table:
         check.fail("parts", "a spec needs at least one part")
-    parts, poses = read_parts(check, parts_table, path.parent, units)
+    scan_tables = {
+        key: table
+        for key, table in parts_table.items()
+        if isinstance(table, dict) and "scan" in table
+    }
+    part_tables = {key: table for key, table in parts_table.items() if key not in scan_tables}
+    if not part_tables:
+        check.fail("parts", "a spec needs a part besides its scans")
+    parts, poses = read_parts(check, part_tables, path.parent, units)
+    scans = {}
+    for key, table in scan_tables.items():
+        if not NAME.match(key):
+            check.fail(f"parts.{key}", f"part name {key!r} must match [A-Za-z_][A-Za-z0-9_-]*")
+        factor = scale_of(check, table, f"parts.{key}", units)
+        scans[key] = read_scan(check, key, table, path.parent, factor)
     name = check.text(document.get("name", path.stem), "name")
-    spec = Spec(path, name, solver, parts, poses, units=units)
+    spec = Spec(path, name, solver, parts, poses, units=units, scans=scans)
     raw = document.get("constraints", [])
     if not isinstance(raw, list):
         check.fail("constraints", "expected [[constraints]] entries")
     for i, entry in enumerate(raw):
-        constraint = read_constraint(check, spec, entry, f"constraints[{i}]")
-        constraint.index = i
+        where = f"constraints[{i}]"
+        if is_scan_fit(entry, scans):
+            spec.fits.append(read_scan_fit(check, entry, where, scans, parts, part_tables))
+            continue
+        constraint = read_constraint(check, spec, entry, where)
+        constraint.index = len(spec.constraints)
         spec.constraints.append(constraint)
+    fitted = [f.part for f in spec.fits]
+    for k, part in enumerate(fitted):
+        if part in fitted[:k]:
+            check.fail(spec.fits[k].where, f"part {parts[part].name!r} is fitted twice")
+    spec.world_from_part[fitted] = fit_scans(spec.fits, parts, on_fit)
     posed = [
         part.fixed or bool(POSE_KEYS & table.keys())
-        for part, table in zip(parts, parts_table.values(), strict=True)
+        for part, table in zip(parts, part_tables.values(), strict=True)
     ]
     spec.world_from_part, spec.placed, spec.unreached = placing(spec, np.array(posed))
     for part, pose in zip(spec.parts, spec.world_from_part, strict=True):

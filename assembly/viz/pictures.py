@@ -201,11 +201,15 @@ def render(
     title: str | None = None,
     view: str = "iso",
     labels: bool | Mapping[str, str] = False,
+    scans: Sequence[np.ndarray] = (),
 ) -> None:
-    """Write a PNG of the parts at ``poses`` ``{name: world_from_part}``, framed on them all."""
+    """Write a PNG of the parts at ``poses`` ``{name: world_from_part}``, framed on them
+    all, with the points ``(n, 3)`` of each of ``scans`` (world frame) about them."""
     pv = _pyvista()
     with held_interrupts():
         plotter = _plotter(pv, True, size)
+        for points in scans:
+            _add_fit_target(pv, plotter, np.asarray(points, dtype=float))
         _add_parts(pv, plotter, parts, poses, labels=labels)
         if title:
             plotter.add_text(title, font_size=12, color="black")

@@ -1,0 +1,61 @@
+"""The member of a family that a route takes: the one nearest the starts, whatever the
+parts' start poses."""
+
+import pytest
+
+from assembly.pipeline.run import run_spec
+from tests.helpers import FACING_NOZZLES
+
+SPOOLS = """
+name = "spool pair"
+units = "mm"
+
+NOZZLES
+
+[parts.spool]
+kind = "pipe"
+size = "2"
+length = { free = true, min = 50.0, max = 2000.0, start = 500.0 }
+START
+
+[parts.closure]
+kind = "pipe"
+size = "2"
+length = { free = true, min = 50.0, max = 2000.0 }
+field_fit = true
+
+[[constraints]]
+type = "mate"
+a = "tank_nozzle.outlet"
+b = "spool.inlet"
+gap = 3.0
+twist = 0
+
+[[constraints]]
+type = "mate"
+a = "spool.outlet"
+b = "closure.inlet"
+gap = 3.0
+twist = 0
+
+[[constraints]]
+type = "mate"
+a = "closure.outlet"
+b = "pump_nozzle.outlet"
+gap = 3.0
+twist = 0
+"""
+
+
+@pytest.mark.parametrize(
+    "start", ["", "position = [40.0, -30.0, 300.0]\nrotation = [5.0, -8.0, 3.0]"]
+)
+def test_a_family_takes_the_member_nearest_the_starts_from_any_start_pose(tmp_path, start):
+    spec = tmp_path / "spools.toml"
+    spec.write_text(SPOOLS.replace("START", start).replace("NOZZLES", FACING_NOZZLES))
+    report = run_spec(spec).summary.report
+    assert report["status"] == "underconstrained"  # the family is left: nothing is rounded
+    solved = {e["parameter"]: e["solved"] for e in report["parameters"]["solved"]}
+    assert report["parameters"]["family"] == ["spool.length", "closure.length"]
+    assert solved["spool.length"] == pytest.approx(500.0, abs=1e-6)  # its start: not pulled off
+    assert solved["closure.length"] == pytest.approx(1000.4 - 200.0 - 500.0 - 9.0, abs=1e-6)
