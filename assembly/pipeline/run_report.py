@@ -139,7 +139,8 @@ def earned(
 def fit_report(spec: Spec) -> list[dict]:
     """The report's ``fits``: each fit into a scan (``assembly.spec.scan_parts``) with its
     status, the region searched, its rms, inliers, estimated noise (the spec's length
-    units), 95% half-widths (``plus_minus``: position in length units, angles in
+    units), pose ``covariance (6, 6)`` (translation in length units, rotation in radians,
+    world frame), 95% half-widths (``plus_minus``: position in length units, angles in
     degrees, ``None`` along a symmetry) and the symmetry it leaves."""
     out = []
     for fitted in spec.fits:
@@ -157,6 +158,7 @@ def fit_report(spec: Spec) -> list[dict]:
                 "inliers": result.inliers,
                 "inlier_distance": result.inlier_distance,
                 "noise": result.noise,
+                "covariance": result.covariance.tolist(),
                 "symmetry": result.symmetry,
                 "plus_minus": plus_minus(result.covariance, result.free),
                 "world_from_part": result.world_from_part.tolist(),

@@ -144,7 +144,8 @@ def read_scan_fit(
         {part.name: i for i, part in enumerate(parts)}.get(name) if isinstance(name, str) else None
     )
     if index is None:
-        what = "a scan: it is fixed, and a fit moves its part" if name in scans else "unknown"
+        scan_part = isinstance(name, str) and name in scans
+        what = "a scan: it is fixed, and a fit moves its part" if scan_part else "unknown"
         check.fail(f"{where}.part", f"part {show(name)} is {what}")
     part = parts[index]
     if part.shape is not None:

@@ -8,7 +8,7 @@ import trimesh
 from assembly.core.errors import InputError
 from assembly.fitting.sites import FLANGE, flange_pose
 from assembly.spec import load_spec
-from tests.helpers import mesh_path
+from tests.helpers import assemble, mesh_path
 
 CENTRE = np.array([400.0, -200.0, 900.0])
 NORMAL = np.array([1.0, 0.2, 0.1]) / np.linalg.norm([1.0, 0.2, 0.1])
@@ -80,6 +80,7 @@ def test_a_scan_in_other_units_is_converted(tmp_path):
         ("near = [410.0, -190.0, 905.0]", "radius = 50.0", "give near"),
         ('target = "site.points"', 'target = "site.surface"', "site.points"),
         ('part = "nozzle"', 'part = "site"', "is a scan"),
+        ('part = "nozzle"', 'part = ["site"]', "is unknown"),
     ],
 )
 def test_a_bad_fit_into_a_scan_is_one_line(tmp_path, change, where, words):
@@ -129,3 +130,21 @@ def test_a_scan_file_that_holds_no_scan_is_named(tmp_path):
     (tmp_path / "site.npy").write_bytes(b"not a scan")
     with pytest.raises(InputError, match="parts.site.scan: cannot read scan site.npy"):
         load_spec(path)
+
+
+def test_a_mesh_scan_is_searched_as_a_mesh(tmp_path):
+    path, pose = spec_in(tmp_path)
+    flange = trimesh.load(FLANGE, force="mesh").apply_transform(pose)
+    flange.export(tmp_path / "site.stl")
+    path.write_text(path.read_text().replace("site.npy", "site.stl"))
+    spec = load_spec(path)
+    assert spec.scans["site"].mesh is not None and spec.fits[0].result.status == "converged"
+    assert np.linalg.norm(spec.part("nozzle").world_from_part[:3, 3] - pose[:3, 3]) < 0.01
+
+
+def test_a_bad_scan_fit_through_the_command_writes_nothing(tmp_path):
+    path, _ = spec_in(tmp_path, constraints=FIT.replace("910", "9100").replace("905.0", "9050.0"))
+    status, out, err = assemble("run", path, "-o", tmp_path / "out")
+    assert status == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "constraints[0].near" in err and "outside scan 'site'" in err
+    assert not (tmp_path / "out").exists()
