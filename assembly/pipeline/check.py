@@ -39,6 +39,10 @@ def check_spec(
         f"{plural(len(spec.constraints), 'constraint')}, {plural(problem.size, 'unknown')}, "
         f"method {prepared.method}",
         *feature_lines(spec),
+        *[
+            f"fitted {fitted.name} into scan {fitted.scan.name}: {fitted.made.status}, fixed there"
+            for fitted in spec.fits
+        ],
     ]
     report: dict = {"command": "check", "spec": str(spec.path)}
     try:

@@ -24,7 +24,7 @@ import scipy.linalg
 from assembly.core.anchored import Anchored
 from assembly.core.state import State
 from assembly.fitting.precision import NORMAL_95
-from assembly.piping.members import ANCHOR_WEIGHT
+from assembly.piping.members import ANCHOR_WEIGHT, whole_svd
 from assembly.piping.rounding import Rounding
 from assembly.spec.building import build_problem
 from assembly.spec.reading import Spec
@@ -62,9 +62,9 @@ def sensitivities(
     columns = (freed.pose_column[fitted][:, None] + np.arange(POSE_SIZE)).ravel()
     by_fitted = freed.jacobian(state)[:, columns].toarray()
     scale = held.variable_scale()
-    left, values, right = np.linalg.svd(held.jacobian(state).toarray() * scale)
+    turned, values, right = whole_svd(held.jacobian(state).toarray() * scale, by_fitted)
     rank = int(np.count_nonzero(values > NULL_RANK * values.max(initial=0.0)))
-    change = -right[:rank].T @ ((left[:, :rank].T @ by_fitted) / values[:rank, None])
+    change = -right[:rank].T @ (cast(np.ndarray, turned)[:rank] / values[:rank, None])
     null = scale[:, None] * right[rank:].T
     pull = Anchored(held, ANCHOR_WEIGHT).pull.toarray()
     if null.shape[1] and pull.shape[0]:

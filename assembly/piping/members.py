@@ -100,6 +100,21 @@ def _candidates(problem: Problem, family: list[str], values: np.ndarray):
     return indices, combinations
 
 
+def whole_svd(
+    matrix: np.ndarray, right_hand: np.ndarray | None = None
+) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+    """``(left^T right_hand, values, right)`` of the SVD of ``matrix (m, n)`` with
+    ``right (n, n)`` whole (the null directions its last rows) for any ``m``: a tall
+    matrix is first reduced to its ``(n, n)`` triangle, so nothing of ``m x m`` is made.
+    ``right_hand (m, k)``, where given, comes out in the left singular vectors' basis
+    (``(min(m, n), k)``; ``None`` where none is given)."""
+    if matrix.shape[0] > matrix.shape[1]:
+        orthogonal, matrix = np.linalg.qr(matrix)
+        right_hand = None if right_hand is None else orthogonal.T @ right_hand
+    left, values, right = np.linalg.svd(matrix)
+    return (None if right_hand is None else left.T @ right_hand), values, right
+
+
 def nearest_member(problem: Problem, result: SolveResult, solve: Solve) -> list[SolveResult]:
     """The solves that walk to the member of a family nearest the starts, from
     ``result`` (a member that closes), the last of them there (none where ``result``
@@ -115,7 +130,7 @@ def nearest_member(problem: Problem, result: SolveResult, solve: Solve) -> list[
     solves: list[SolveResult] = []
     for _ in range(NEAREST_STEPS):
         state = result.state
-        _, values, right = np.linalg.svd(problem.jacobian(state).toarray() * scale)
+        _, values, right = whole_svd(problem.jacobian(state).toarray() * scale)
         rank = int(np.count_nonzero(values > NULL_RANK * values.max(initial=0.0)))
         null = right[rank:].T
         if not null.shape[1]:

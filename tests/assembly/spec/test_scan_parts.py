@@ -148,3 +148,9 @@ def test_a_bad_scan_fit_through_the_command_writes_nothing(tmp_path):
     assert status == 2 and out == "" and len(err.strip().splitlines()) == 1
     assert "constraints[0].near" in err and "outside scan 'site'" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_check_names_the_parts_fitted_into_scans(tmp_path):
+    path, _ = spec_in(tmp_path)
+    status, out, _ = assemble("check", path)
+    assert status == 0 and "fitted nozzle into scan site: converged, fixed there" in out
