@@ -7,9 +7,12 @@ Each seed writes a synthetic site (``assembly.pipeline.scan_site.write_site``: t
 weld-neck flanges on pipe necks, a floor and boxes, seen from one scanner) and runs its
 spec as ``assemble run`` does (``run_spec``): the flanges fitted into the scan, the
 spool solved between them. The same spec with the flanges fixed at their true poses
-gives the true cuts. Printed per seed: the status, the flange faces' errors, and per
-free parameter the error of its solved value and its ±; then the medians and the
-coverage: the share of parameters whose truth lies within its ±.
+gives the truth: of the travel piece (rounded to the millimetre), its solved length;
+of the other pieces, their values with the travel cut as the scanned run cut it (what
+they must be, that piece cut). Printed per seed: the status, the flange faces' errors,
+and per free parameter the error of its value in the cut list (the travel's solved
+length) and its ±; then the medians and the coverage: the share of parameters whose
+truth lies within its ±.
 """
 
 import argparse
@@ -22,6 +25,8 @@ import numpy as np
 from assembly.pipeline.run import run_spec
 from assembly.pipeline.scan_site import spool_spec, write_site
 
+TRAVEL = "travel.length"  # the piece rounded to the millimetre
+
 
 def face_error(world_from_part, centre, normal):
     """``(mm, degrees)``: a fitted face centre's distance and the face normals' angle."""
@@ -30,9 +35,29 @@ def face_error(world_from_part, centre, normal):
     return float(np.linalg.norm(np.asarray(world_from_part)[:3, 3] - centre)), float(angle)
 
 
-def solved(report):
-    """``{parameter: (solved value, plus_minus)}`` of a run's report."""
-    return {e["parameter"]: (e["solved"], e["plus_minus"]) for e in report["parameters"]["solved"]}
+def cuts(report):
+    """``{parameter: (value, plus_minus)}`` of a run's report: a rounded parameter's
+    solved value, every other one's as cut."""
+    return {
+        e["parameter"]: (e["solved"] if e["rounded"] else e["cut"], e["plus_minus"])
+        for e in report["parameters"]["solved"]
+    }
+
+
+def truths(folder: Path, site, seed: int, scanned: dict) -> dict:
+    """``{parameter: true value}`` of the spool on the site's true flanges: the travel's
+    solved length, the others' with the travel cut as in the ``scanned`` report."""
+    spec = folder / "truth.toml"
+    spec.write_text(spool_spec(site, seed, truth=True))
+    found = {
+        e["parameter"]: e["solved"] for e in run_spec(spec).summary.report["parameters"]["solved"]
+    }
+    travel = next(e["cut"] for e in scanned["parameters"]["solved"] if e["parameter"] == TRAVEL)
+    spec.write_text(spool_spec(site, seed, truth=True, travel=travel))
+    held = {
+        e["parameter"]: e["solved"] for e in run_spec(spec).summary.report["parameters"]["solved"]
+    }
+    return {name: found[name] if name == TRAVEL else held[name] for name in found}
 
 
 def trial(folder: Path, seed: int, noise: float, outliers: float) -> dict:
@@ -41,15 +66,14 @@ def trial(folder: Path, seed: int, noise: float, outliers: float) -> dict:
     began = time.perf_counter()
     scanned = run_spec(spec).summary.report
     seconds = time.perf_counter() - began
-    truth_spec = folder / "truth.toml"
-    truth_spec.write_text(spool_spec(site, seed, truth=True))
-    truth = run_spec(truth_spec).summary.report
+    true = truths(folder, site, seed, scanned)
     faces = [
         face_error(fit["world_from_part"], centre, normal)
         for fit, centre, normal in zip(scanned["fits"], site.centres, site.normals, strict=True)
     ]
-    found, true = solved(scanned), solved(truth)
-    errors = {name: (abs(value - true[name][0]), half) for name, (value, half) in found.items()}
+    errors = {
+        name: (abs(value - true[name]), half) for name, (value, half) in cuts(scanned).items()
+    }
     return {"status": scanned["status"], "seconds": seconds, "faces": faces, "errors": errors}
 
 

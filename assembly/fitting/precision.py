@@ -131,18 +131,20 @@ def symmetry_of(free: np.ndarray) -> str | None:
     return ", ".join(words) or None
 
 
-def plus_minus(covariance: np.ndarray, free: np.ndarray | None = None) -> dict:
+def plus_minus(covariance: np.ndarray, free: np.ndarray | None = None, size: float = 1.0) -> dict:
     """The 95% half-widths of a fitted pose along each axis of the target's frame, from
     its ``covariance (6, 6)`` (translation in target units, rotation in radians):
     ``position`` in target units and ``angle`` in degrees, about each axis. An axis
-    that a direction of ``free (k, 6)`` (unit, the data leave it) moves by more than
-    ``FREE_SHARE`` is unbounded: ``None``."""
+    that a direction of ``free (k, 6)`` (the data leave it; same increments) moves by
+    more than ``FREE_SHARE`` of that direction is unbounded: ``None``; translations are
+    measured in the part's ``size`` (its diagonal, target units), so a spin about an
+    axis a hair off the part's origin leaves its position bounded."""
     deviations = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
     half = np.r_[NORMAL_95 * deviations[:3], np.degrees(NORMAL_95 * deviations[3:])]
-    moved = (
-        np.zeros(6, dtype=bool)
-        if free is None or not len(free)
-        else (np.abs(free).max(axis=0) > FREE_SHARE)
-    )
+    moved = np.zeros(6, dtype=bool)
+    if free is not None and len(free):
+        scaled = np.asarray(free, dtype=float) / np.r_[np.full(3, size), np.ones(3)]
+        scaled = scaled / np.linalg.norm(scaled, axis=1, keepdims=True)
+        moved = np.abs(scaled).max(axis=0) > FREE_SHARE
     shown = [None if m else float(h) for h, m in zip(half, moved, strict=True)]
     return {"position": shown[:3], "angle": shown[3:]}

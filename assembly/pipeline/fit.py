@@ -72,6 +72,12 @@ def fit_surfaces(
     return moving, fixed, implicit
 
 
+def _size(part: trimesh.Trimesh | np.ndarray) -> float:
+    """The diagonal of a part's bounding box (its units), a mesh's or a cloud's."""
+    points = part if isinstance(part, np.ndarray) else part.vertices
+    return float(np.linalg.norm(np.ptp(points, axis=0))) or 1.0
+
+
 def fit_files(
     part_path: str | Path,
     target_path: str | Path,
@@ -161,7 +167,7 @@ def fit_files(
         "noise": result.noise,
         "symmetry": result.symmetry,
         "covariance": result.covariance.tolist(),
-        "plus_minus": plus_minus(result.covariance, result.free),
+        "plus_minus": plus_minus(result.covariance, result.free, _size(moving)),
     }
     limit = time_limit(method, seconds)
     if result.time_limited and limit is not None:

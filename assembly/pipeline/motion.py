@@ -24,7 +24,7 @@ from assembly.pipeline.outputs import check_output, written
 from assembly.pipeline.prepare import fabrication, prepare
 from assembly.pipeline.progress import SILENT, Progress, stage, steps
 from assembly.pipeline.run import solve
-from assembly.pipeline.run_report import earned
+from assembly.pipeline.run_report import earned, judges_mates
 from assembly.pipeline.summary import LISTED, Summary, plural
 from energies.tolerances import CONTACT_DEPTH
 
@@ -65,7 +65,14 @@ def solved_spec(
     spec = prepared.spec
     rounded = solved.rounding.misfit is not None
     _, status = earned(
-        spec, problem, prepared.placement, result, solved.tolerance, fabrication(spec), rounded
+        spec,
+        problem,
+        prepared.placement,
+        result,
+        solved.tolerance,
+        fabrication(spec),
+        rounded,
+        judges_mates(spec),
     )
     layout = None
     if from_layout:

@@ -18,7 +18,12 @@ from assembly.pipeline import pictures
 from assembly.pipeline.outputs import check_output, written
 from assembly.pipeline.prepare import Prepared, fabrication, prepare, solver_options
 from assembly.pipeline.progress import SILENT, Progress, iterations, stage
-from assembly.pipeline.run_report import parameter_report, parameter_status, run_report
+from assembly.pipeline.run_report import (
+    judges_mates,
+    parameter_report,
+    parameter_status,
+    run_report,
+)
 from assembly.pipeline.run_summary import captions, run_lines
 from assembly.pipeline.summary import Summary
 from assembly.pipeline.uncertainty import half_widths
@@ -113,6 +118,7 @@ def run_spec(
             solved.tolerance,
             fabrication(spec),
             rounded=solved.rounding.misfit is not None,
+            mates=judges_mates(spec),
         )
     rows = cutlist(solved.parts, solved.widths)
     if rows:

@@ -33,14 +33,16 @@ def constraint_report(
     limit: float,
     fabrication: Fabrication,
     rounded: bool = False,
+    mates: bool = True,
 ) -> list[dict]:
     """A table per constraint of the spec: its type, sides, largest residual, and where
     its kind has them, what it misses by: ``position_error`` (the spec's length units),
     ``position_offset`` (its world vector from side ``b`` to side ``a``) and
     ``angle_error`` (degrees), from ``problem.instance_errors``. It is
-    ``satisfied`` where its residual is within ``limit``, or, for a mate (and for every
-    constraint of a ``rounded`` route), where it misses by no more than the fitter takes
-    up (``fabrication``): a joint ``within_tolerance``."""
+    ``satisfied`` where its residual is within ``limit``, or, for a mate (where
+    ``mates``: the spec's lengths have units) and for every constraint of a ``rounded``
+    route, where it misses by no more than the fitter takes up (``fabrication``): a
+    joint ``within_tolerance``."""
     out = []
     worst = placement.residuals(residuals).tolist()
     positions, angles, offsets = placement.errors(errors)
@@ -52,7 +54,7 @@ def constraint_report(
             if key in constraint.keys and not isinstance(constraint.keys[key], list):
                 entry[key] = constraint.keys[key]
         satisfied = residual <= limit
-        if rounded or constraint.type == "mate":
+        if rounded or (mates and constraint.type == "mate"):
             within = Misfit(position or 0.0, angle or 0.0).within(fabrication)
             satisfied = satisfied or within
             entry["within_tolerance"] = bool(within)
@@ -112,6 +114,7 @@ def earned(
     tolerance: float,
     fabrication: Fabrication,
     rounded: bool = False,
+    mates: bool = True,
 ) -> tuple[list[dict], Status]:
     """The ``constraint_report`` of a solved spec and the status its solve earned: the
     solver's where every constraint is satisfied, else ``not_converged``; a solve that
@@ -126,6 +129,7 @@ def earned(
         residual_limit(tolerance),
         fabrication,
         rounded,
+        mates,
     )
     status = result.status
     satisfied = all(c["satisfied"] for c in constraints)
@@ -134,6 +138,17 @@ def earned(
     elif status is Status.CONVERGED and not satisfied:
         status = Status.NOT_CONVERGED
     return constraints, status
+
+
+def judges_mates(spec: Spec) -> bool:
+    """Whether a spec's mates are judged by the fabrication tolerances: where its lengths
+    are in known units (``units``, or parts of a kind, in mm) or it gives
+    ``fabrication_tolerance``; a millimetre means nothing in a spec of no units."""
+    return (
+        spec.units is not None
+        or "fabrication_tolerance" in spec.solver
+        or any(part.catalogue for part in spec.parts)
+    )
 
 
 def fit_report(spec: Spec) -> list[dict]:
@@ -160,7 +175,9 @@ def fit_report(spec: Spec) -> list[dict]:
                 "noise": result.noise,
                 "covariance": result.covariance.tolist(),
                 "symmetry": result.symmetry,
-                "plus_minus": plus_minus(result.covariance, result.free),
+                "plus_minus": plus_minus(
+                    result.covariance, result.free, spec.parts[fitted.part].size
+                ),
                 "world_from_part": result.world_from_part.tolist(),
                 "iterations": result.iterations,
                 "seconds": result.seconds,
@@ -177,6 +194,7 @@ def run_report(
     tolerance: float,
     fabrication: Fabrication,
     rounded: bool = False,
+    mates: bool = True,
 ) -> dict:
     """The report of a solved spec, its ``status`` earned: ``converged`` only where the
     stopping rule held and every constraint is satisfied; then ``unconnected`` where a
@@ -185,7 +203,8 @@ def run_report(
     A ``rounded`` route, or one hung on fitted parts, may not close exactly: its solve
     stops where the gradient vanishes with what is left, and it converges where every
     joint misses by no more than ``fabrication`` (``fabrication``: its length in the
-    spec's units, its angle in degrees)."""
+    spec's units, its angle in degrees); ``mates``: whether a mate is judged by it
+    (``judges_mates``)."""
     state = cast(State, result.state)
     constraints, status = earned(spec, problem, placement, result, tolerance, fabrication, rounded)
     left = freedoms(spec, problem, placement, state, tolerance)

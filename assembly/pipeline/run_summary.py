@@ -83,7 +83,10 @@ def beyond_lines(report: dict) -> list[str]:
         return []
     unit = report.get("units") or "length units"
     tolerance = report["fabrication"]
-    named = [f"{c['type']} {c.get('a')}-{c.get('b')} {miss(c, unit)}" for c in beyond[:LISTED]]
+    named = [
+        f"{c['type']} {' '.join(str(c[k]) for k in SIDES if k in c)} {miss(c, unit)}"
+        for c in beyond[:LISTED]
+    ]
     more = f"; and {len(beyond) - LISTED} more" if len(beyond) > LISTED else ""
     return [
         f"{plural(len(beyond), 'joint')} beyond the fabrication tolerances "

@@ -22,6 +22,7 @@ SCAN = "site.ply"
 SPEC = "spool.toml"
 NEAR_DEVIATION = 20.0  # mm: how far from a face's centre its picked point lies
 NOZZLES = ("nozzle_a", "nozzle_b")
+TRAVEL = "length = { free = true, min = 100.0, max = 4000.0, step = 1.0 }"
 ROUTE = """
 [parts.spool_1]
 kind = "pipe"
@@ -36,7 +37,7 @@ angle = { free = true, min = 10.0, max = 90.0, start = 45.0, prefer = [45.0, 90.
 [parts.travel]
 kind = "pipe"
 size = "2"
-length = { free = true, min = 100.0, max = 4000.0, step = 1.0 }
+TRAVEL
 
 [parts.bend_2]
 kind = "elbow"
@@ -83,17 +84,18 @@ type = "mate"
 a = "spool_2.outlet"
 b = "nozzle_b.face"
 gap = 3.0
-"""
+"""  # TRAVEL: the travel piece's length
 
 
 def _numbers(values: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.9g}" for v in values) + "]"
 
 
-def spool_spec(site: Site, seed: int = 0, truth: bool = False) -> str:
+def spool_spec(site: Site, seed: int = 0, truth: bool = False, travel: float | None = None) -> str:
     """The spec text of a spool between the site's flanges: found in ``SCAN`` by fits
-    near points picked ``NEAR_DEVIATION`` from their faces (with ``seed``), or with
-    ``truth``, fixed at their true poses."""
+    near points picked about ``NEAR_DEVIATION`` from their faces (with ``seed``), or with
+    ``truth``, fixed at their true poses; ``travel`` (mm), where given, is the travel
+    piece as cut, no longer free."""
     rng = np.random.default_rng(seed)
     name = "spool on its true flanges" if truth else "spool on a scanned site"
     lines = [f'name = "{name}"', 'units = "mm"', ""]
@@ -116,7 +118,8 @@ def spool_spec(site: Site, seed: int = 0, truth: bool = False) -> str:
                 f"near = {_numbers(near)}",
             ]
         lines.append("")
-    return "\n".join(lines) + ROUTE + "\n".join(fits) + "\n"
+    route = ROUTE.replace("TRAVEL", TRAVEL if travel is None else f"length = {travel!r}")
+    return "\n".join(lines) + route + "\n".join(fits) + "\n"
 
 
 def write_site(

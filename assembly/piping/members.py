@@ -115,13 +115,16 @@ def whole_svd(
     return (None if right_hand is None else left.T @ right_hand), values, right
 
 
-def nearest_member(problem: Problem, result: SolveResult, solve: Solve) -> list[SolveResult]:
+def nearest_member(
+    problem: Problem, result: SolveResult, solve: Solve, limit: float
+) -> list[SolveResult]:
     """The solves that walk to the member of a family nearest the starts, from
     ``result`` (a member that closes), the last of them there (none where ``result``
     is):
-    steps along the family (the null directions of the Jacobian, unknowns in their
-    typical sizes) that take the pull (``Anchored``) to its least there, each closed
-    again by an exact solve, until a step moves no unknown by more than
+    steps along the family (the null directions of the Jacobian of every term's rows,
+    soft and hard, unknowns in their typical sizes) that take the pull (``Anchored``) to
+    its least there, each closed again by an exact solve (within ``limit``, as
+    ``solve_member`` judges it), until a step moves no unknown by more than
     ``NEAREST_STEP_TOLERANCE`` of its size (``NEAREST_STEPS`` at most). The pulled solve
     alone stops where the pull is flat along the family, which would leave the member to
     the start; this takes it to the one the starts name."""
@@ -130,7 +133,7 @@ def nearest_member(problem: Problem, result: SolveResult, solve: Solve) -> list[
     solves: list[SolveResult] = []
     for _ in range(NEAREST_STEPS):
         state = result.state
-        _, values, right = whole_svd(problem.jacobian(state).toarray() * scale)
+        _, values, right = whole_svd(problem.rows(state)[1].toarray() * scale)
         rank = int(np.count_nonzero(values > NULL_RANK * values.max(initial=0.0)))
         null = right[rank:].T
         if not null.shape[1]:
@@ -144,7 +147,7 @@ def nearest_member(problem: Problem, result: SolveResult, solve: Solve) -> list[
         if np.abs(step).max(initial=0.0) <= NEAREST_STEP_TOLERANCE:
             break
         closed = solve(problem, state=problem.retract(state, scale * step))
-        if closed.termination is not Termination.CONVERGED:
+        if not _closes(closed, limit):
             break
         solves.append(closed)
         result = closed
@@ -164,7 +167,7 @@ def solve_member(problem: Problem, solve: Solve, limit: float, tolerance: float)
     if result.termination is Termination.TIME_LIMIT or not _closes(result, limit):
         return member
     member.family = family_of(problem, result, tolerance)
-    walked = nearest_member(problem, result, solve) if member.family else []
+    walked = nearest_member(problem, result, solve, limit) if member.family else []
     if walked:
         member.solves += walked
         member.result = result = walked[-1]
@@ -182,7 +185,10 @@ def solve_member(problem: Problem, solve: Solve, limit: float, tolerance: float)
             for k, v in zip(indices, combination, strict=True)
         }
         if _closes(trial, limit):
-            member.problem, member.result, member.preferred = held, trial, shown
+            walked = nearest_member(held, trial, solve, limit)
+            member.solves += walked
+            member.problem, member.preferred = held, shown
+            member.result = walked[-1] if walked else trial
             return member
         member.tried.append(shown)
         if trial.termination is Termination.TIME_LIMIT:

@@ -41,6 +41,7 @@ PART_KEYS = frozenset(
         *GENERATED_KEYS,
     }
 )
+POSE_KEYS = frozenset({"position", "rotation", "transform"})  # a part's start pose
 UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "ft": 304.8}  # in millimetres
 
 

@@ -18,11 +18,10 @@ from assembly.core.part import Part
 from assembly.spec.checker import Checker, read_toml, show
 from assembly.spec.constraints import Constraint, read_constraint
 from assembly.spec.kinds import check_kind
-from assembly.spec.parts import NAME, UNITS, read_parts, scale_of
+from assembly.spec.parts import NAME, POSE_KEYS, UNITS, read_parts, scale_of
 from assembly.spec.placing import placing
 from assembly.spec.scan_parts import Scan, ScanFit, fit_scans, is_scan_fit, read_scan, read_scan_fit
 
-POSE_KEYS = frozenset({"position", "rotation", "transform"})
 SOLVER_KEYS = frozenset(
     {
         "method",

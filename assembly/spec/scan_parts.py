@@ -28,13 +28,13 @@ from assembly.core.part import Part
 from assembly.fitting.fit import DEFAULT_SAMPLES, FitResult, fit
 from assembly.fitting.scans import Cloud, load_surface
 from assembly.spec.checker import Checker, show
+from assembly.spec.parts import POSE_KEYS
 from energies.implicit import MeshImplicit, PointsImplicit
 
 SCAN_KEYS = frozenset({"scan", "fixed", "units", "scale"})
 FIT_KEYS = frozenset({"type", "part", "target", "near", "radius", "samples", "min_inliers"})
 MIN_SEEN_INLIERS = 0.25  # of a part's samples on a scan: one scanner sees about half a
 # closed part's surface at most, so a fit holding a quarter of it holds its seen side
-POSE_KEYS = ("position", "rotation", "transform")
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,6 @@ class Scan:
     (then ``points`` are its vertices)."""
 
     name: str
-    file: str
     points: np.ndarray
     normals: np.ndarray | None = None
     mesh: trimesh.Trimesh | None = None
@@ -109,9 +108,14 @@ def read_scan(check: Checker, name: str, table: dict, base: Path, factor: float)
                 f"{where}.scan",
                 f"{file} holds {len(surface.points)} points; a scan needs {MIN_SAMPLES} or more",
             )
-        return Scan(name, file, factor * surface.points, surface.normals)
+        return Scan(name, factor * surface.points, surface.normals)
+    if len(surface.vertices) < MIN_SAMPLES:
+        check.fail(
+            f"{where}.scan",
+            f"{file} holds {len(surface.vertices)} vertices; a scan needs {MIN_SAMPLES} or more",
+        )
     mesh = surface.copy().apply_scale(factor) if factor != 1.0 else surface
-    return Scan(name, file, np.asarray(mesh.vertices, dtype=float), mesh=mesh)
+    return Scan(name, np.asarray(mesh.vertices, dtype=float), mesh=mesh)
 
 
 def is_scan_fit(entry: object, scans: dict[str, Scan]) -> bool:
@@ -133,7 +137,7 @@ def read_scan_fit(
     """The ``ScanFit`` of a ``fit`` entry into a scan (``is_scan_fit``); ``InputError``
     where a key is bad, the part cannot be fitted, or the region holds too few points."""
     check.keys(entry, FIT_KEYS, where)
-    scan_name, surface = entry["target"].split(".", 1)
+    scan_name, _, surface = entry["target"].partition(".")
     if surface != "points":
         check.fail(f"{where}.target", f"a scan's surface is {scan_name}.points, not {surface!r}")
     scan = scans[scan_name]
@@ -154,7 +158,7 @@ def read_scan_fit(
             f"part {name!r} has a free {part.shape.names[0]}: a fit into a scan places a "
             "rigid part",
         )
-    given = [key for key in POSE_KEYS if key in tables[name]]
+    given = sorted(POSE_KEYS & tables[name].keys())
     if given:
         check.fail(
             f"parts.{name}.{given[0]}",
@@ -167,6 +171,10 @@ def read_scan_fit(
                 entry["samples"], f"{where}.samples", positive=True, integer=True, limit=MAX_SAMPLES
             )
         )
+        if samples < MIN_SAMPLES:
+            check.fail(
+                f"{where}.samples", f"a fit needs {MIN_SAMPLES} samples or more, got {samples}"
+            )
     near = radius = None
     if "radius" in entry and "near" not in entry:
         check.fail(f"{where}.radius", "a radius is taken about a point: give near = [x, y, z] too")

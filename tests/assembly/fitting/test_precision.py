@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from assembly.core.part import load_mesh
 from assembly.fitting.fit import fit
-from assembly.fitting.precision import plus_minus, symmetry_of
+from assembly.fitting.precision import NORMAL_95, plus_minus, symmetry_of
 from tests.helpers import MESHES, assemble
 
 NOISE = 0.01  # fandisk's diagonal is about 6.4
@@ -58,6 +58,17 @@ def test_a_partial_scan_of_a_round_peg_converges_up_to_its_spin():
     axis = np.array([float(v) for v in result.symmetry[len("spin about (") : -1].split(",")])
     assert abs(abs(axis @ [0.0, 0.0, 1.0]) - 1.0) < 1e-3  # the peg's axis, its frame
     assert result.noise == pytest.approx(0.1, rel=0.15)
+
+
+def test_a_spin_a_hair_off_the_origin_leaves_the_position_bounded():
+    spin = np.array([[0.0, 0.0, 0.27, 0.0, 0.0, 0.96]])  # mm and radians: 0.28 mm off
+    covariance = np.diag([1e-3] * 3 + [1e-8] * 3)
+    loose, sized = plus_minus(covariance, spin), plus_minus(covariance, spin, size=200.0)
+    assert loose["position"][2] is None  # a quarter of the unit direction, unmeasured
+    assert sized["position"] == pytest.approx([NORMAL_95 * np.sqrt(1e-3)] * 3)
+    assert sized["angle"][2] is None and sized["angle"][0] is not None
+    slide = np.array([[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    assert plus_minus(covariance, slide, size=200.0)["position"][0] is None
 
 
 def test_symmetries_are_named():

@@ -4,7 +4,9 @@ than a fitter takes up is satisfied, in any spec, and one beyond them is named."
 import pytest
 
 from assembly.pipeline.run import run_spec
-from tests.helpers import FACING_NOZZLES
+from assembly.pipeline.run_report import judges_mates
+from assembly.spec import load_spec
+from tests.helpers import FACING_NOZZLES, mesh_path
 
 PIPES = """
 name = "too long"
@@ -57,10 +59,31 @@ def test_a_run_whose_joints_close_within_the_tolerances_converges(tmp_path, long
     else:
         (line,) = beyond
         assert line.startswith("2 joints beyond the fabrication tolerances (0.5 mm, 0.1°): ")
-        assert "mate tank_nozzle.outlet-spool.inlet misses by 1 mm along +z" in line
-        assert "mate spool.outlet-pump_nozzle.outlet misses by 1 mm along +z" in line
+        assert "mate tank_nozzle.outlet spool.inlet misses by 1 mm along +z" in line
+        assert "mate spool.outlet pump_nozzle.outlet misses by 1 mm along +z" in line
 
 
 def test_a_looser_tolerance_accepts_the_longer_spool(tmp_path):
     summary = run(tmp_path, FITS + 2.0, "[solver]\nfabrication_tolerance = 1.5")
     assert summary.report["status"] == "converged"
+
+
+def test_only_a_spec_whose_lengths_have_units_has_its_mates_judged_by_the_tolerances(tmp_path):
+    meshes = (
+        f'[parts.pipe]\nmesh = "{mesh_path(tmp_path, "pipe_straight_100")}"\nfixed = true\n'
+        f'[parts.elbow]\nmesh = "{mesh_path(tmp_path, "elbow_90")}"\n'
+        '[[constraints]]\ntype = "mate"\na = "pipe.outlet"\nb = "elbow.inlet"\n'
+    )
+    judged = []
+    for top in ("", 'units = "mm"\n', "[solver]\nfabrication_tolerance = 0.2\n"):
+        spec = tmp_path / "meshes.toml"
+        spec.write_text(top + meshes)
+        judged.append(judges_mates(load_spec(spec)))
+    assert judged == [False, True, True]
+    spec.write_text(
+        PIPES.replace("LENGTH", "800.0")
+        .replace("SOLVER", "")
+        .replace("NOZZLES", FACING_NOZZLES)
+        .replace('units = "mm"', "")
+    )
+    assert judges_mates(load_spec(spec))  # parts of a kind are in millimetres

@@ -81,6 +81,8 @@ def test_a_scan_in_other_units_is_converted(tmp_path):
         ('target = "site.points"', 'target = "site.surface"', "site.points"),
         ('part = "nozzle"', 'part = "site"', "is a scan"),
         ('part = "nozzle"', 'part = ["site"]', "is unknown"),
+        ('target = "site.points"', 'target = "site"', "site.points"),
+        ("near = [410.0, -190.0, 905.0]", "samples = 10", "100 samples or more"),
     ],
 )
 def test_a_bad_fit_into_a_scan_is_one_line(tmp_path, change, where, words):
@@ -154,3 +156,11 @@ def test_check_names_the_parts_fitted_into_scans(tmp_path):
     path, _ = spec_in(tmp_path)
     status, out, _ = assemble("check", path)
     assert status == 0 and "fitted nozzle into scan site: converged, fixed there" in out
+
+
+def test_a_mesh_scan_of_too_few_vertices_is_bad_input(tmp_path):
+    path, _ = spec_in(tmp_path)
+    trimesh.creation.box(extents=[10.0, 10.0, 10.0]).export(tmp_path / "site.stl")
+    path.write_text(path.read_text().replace("site.npy", "site.stl"))
+    with pytest.raises(InputError, match="parts.site.scan: site.stl holds 8 vertices"):
+        load_spec(path)
