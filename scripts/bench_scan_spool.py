@@ -5,76 +5,57 @@ cuts on the true flanges, and how often the truth lies within their ± (95%).
 
 Each seed writes a synthetic site (``assembly.pipeline.scan_site.write_site``: two
 weld-neck flanges on pipe necks, a floor and boxes, seen from one scanner) and runs its
-spec as ``assemble run`` does (``run_spec``): the flanges fitted into the scan, the
-spool solved between them. The same spec with the flanges fixed at their true poses
-gives the truth: of the travel piece (rounded to the millimetre), its solved length;
-of the other pieces, their values with the travel cut as the scanned run cut it (what
-they must be, that piece cut). Printed per seed: the status, the flange faces' errors,
-and per free parameter the error of its value in the cut list (the travel's solved
-length) and its ±; then the medians and the coverage: the share of parameters whose
-truth lies within its ±.
+spec as a user does, ``assemble run spool.toml -o out`` in a process of its own: the
+flanges fitted into the scan, the spool solved between them. The same spec with the
+flanges fixed at their true poses gives the truth (``true_cuts``): of the travel piece
+(rounded to the millimetre), its solved length; of the other pieces, their values with
+the travel cut as the scanned run cut it (what they must be, that piece cut). Printed
+per seed: the status, the command's wall time, the flange faces' errors, and per free
+parameter the error of its value in the cut list (the travel's solved length) and its
+±; then the medians and the coverage: the share of parameters whose truth lies within
+its ±.
 """
 
 import argparse
+import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from assembly.pipeline.run import run_spec
-from assembly.pipeline.scan_site import spool_spec, write_site
-
-TRAVEL = "travel.length"  # the piece rounded to the millimetre
-
-
-def face_error(world_from_part, centre, normal):
-    """``(mm, degrees)``: a fitted face centre's distance and the face normals' angle."""
-    facing = np.asarray(world_from_part)[:3, :3] @ [0.0, 0.0, -1.0]
-    angle = np.degrees(np.arccos(np.clip(facing @ normal, -1.0, 1.0)))
-    return float(np.linalg.norm(np.asarray(world_from_part)[:3, 3] - centre)), float(angle)
-
-
-def cuts(report):
-    """``{parameter: (value, plus_minus)}`` of a run's report: a rounded parameter's
-    solved value, every other one's as cut."""
-    return {
-        e["parameter"]: (e["solved"] if e["rounded"] else e["cut"], e["plus_minus"])
-        for e in report["parameters"]["solved"]
-    }
-
-
-def truths(folder: Path, site, seed: int, scanned: dict) -> dict:
-    """``{parameter: true value}`` of the spool on the site's true flanges: the travel's
-    solved length, the others' with the travel cut as in the ``scanned`` report."""
-    spec = folder / "truth.toml"
-    spec.write_text(spool_spec(site, seed, truth=True))
-    found = {
-        e["parameter"]: e["solved"] for e in run_spec(spec).summary.report["parameters"]["solved"]
-    }
-    travel = next(e["cut"] for e in scanned["parameters"]["solved"] if e["parameter"] == TRAVEL)
-    spec.write_text(spool_spec(site, seed, truth=True, travel=travel))
-    held = {
-        e["parameter"]: e["solved"] for e in run_spec(spec).summary.report["parameters"]["solved"]
-    }
-    return {name: found[name] if name == TRAVEL else held[name] for name in found}
+from assembly.fitting.sites import face_error
+from assembly.pipeline.scan_site import cut_values, true_cuts, write_site
 
 
 def trial(folder: Path, seed: int, noise: float, outliers: float) -> dict:
-    """One seed's site, run on the scan and on the truth."""
+    """One seed's site, run by the command on the scan, and by the API on the truth."""
     spec, site = write_site(folder, seed, noise, outliers)
     began = time.perf_counter()
-    scanned = run_spec(spec).summary.report
+    command = [sys.executable, "-m", "assembly.cli", "run", str(spec), "-o", str(folder / "out")]
+    subprocess.run(command, capture_output=True, check=False)
     seconds = time.perf_counter() - began
-    true = truths(folder, site, seed, scanned)
+    scanned = json.loads((folder / "out" / "report.json").read_text())
+    true = true_cuts(folder, site, seed, scanned)
     faces = [
         face_error(fit["world_from_part"], centre, normal)
         for fit, centre, normal in zip(scanned["fits"], site.centres, site.normals, strict=True)
     ]
+    entries = {e["parameter"]: e for e in scanned["parameters"]["solved"]}
     errors = {
-        name: (abs(value - true[name]), half) for name, (value, half) in cuts(scanned).items()
+        name: (abs(value - true[name]), entries[name]["plus_minus"])
+        for name, value in cut_values(scanned).items()
     }
-    return {"status": scanned["status"], "seconds": seconds, "faces": faces, "errors": errors}
+    units = {name: " mm" if e["unit"] == "mm" else "°" for name, e in entries.items()}
+    return {
+        "status": scanned["status"],
+        "seconds": seconds,
+        "faces": faces,
+        "errors": errors,
+        "units": units,
+    }
 
 
 def main():
@@ -88,8 +69,9 @@ def main():
         for seed in range(args.seeds):
             result = trial(Path(scratch) / str(seed), seed, args.noise, args.outliers)
             trials.append(result)
+            unit = result["units"]
             cells = ", ".join(
-                f"{name} {error:.3f} ± {half:.3f}"
+                f"{name} {error:.3f}{unit[name]} ± {half:.3f}{unit[name]}"
                 for name, (error, half) in result["errors"].items()
             )
             faces = ", ".join(f"{mm:.2f} mm {deg:.3f}°" for mm, deg in result["faces"])
@@ -97,7 +79,7 @@ def main():
                 f"seed {seed}: {result['status']}, {result['seconds']:.1f} s; "
                 f"faces {faces}; {cells}"
             )
-    names = list(trials[0]["errors"])
+    names, unit = list(trials[0]["errors"]), trials[0]["units"]
     print(
         f"{'parameter':>16s} {'median error':>13s} {'worst error':>12s} {'median ±':>9s} "
         f"{'within':>7s}"
@@ -108,7 +90,7 @@ def main():
         inside += int(np.sum(error <= half))
         print(
             f"{name:>16s} {np.median(error):13.3f} {error.max():12.3f} {np.median(half):9.3f} "
-            f"{int(np.sum(error <= half)):>3d}/{len(error)}"
+            f"{int(np.sum(error <= half)):>3d}/{len(error)}  ({unit[name].strip()})"
         )
     mm, deg = np.array([face for t in trials for face in t["faces"]]).T
     print(
@@ -119,7 +101,7 @@ def main():
     print(
         f"coverage: {inside}/{len(names) * len(trials)} = {inside / (len(names) * len(trials)):.0%}"
         f" of the truths within ±; {converged}/{len(trials)} converged; median "
-        f"{np.median([t['seconds'] for t in trials]):.1f} s a run"
+        f"{np.median([t['seconds'] for t in trials]):.1f} s a run of assemble run"
     )
 
 

@@ -25,17 +25,9 @@ import numpy as np
 import trimesh
 
 from assembly.fitting.fit import fit
-from assembly.fitting.sites import FLANGE, site_scan
+from assembly.fitting.sites import FLANGE, face_error, site_scan
 
 WAYS = ("part -> scan", "scan -> part")
-
-
-def face_error(world_from_part, centre, normal):
-    """``(mm, degrees)``: the face centre's distance and the face normals' angle."""
-    placed = world_from_part[:3, 3]
-    facing = world_from_part[:3, :3] @ [0.0, 0.0, -1.0]
-    angle = np.degrees(np.arccos(np.clip(facing @ normal, -1.0, 1.0)))
-    return float(np.linalg.norm(placed - centre)), float(angle)
 
 
 def poses(flange, region):

@@ -47,6 +47,18 @@ def flange_pose(centre: np.ndarray, normal: np.ndarray, spin: float) -> np.ndarr
     return pose
 
 
+def face_error(
+    world_from_part: np.ndarray, centre: np.ndarray, normal: np.ndarray
+) -> tuple[float, float]:
+    """``(mm, degrees)``: how far a flange placed at ``world_from_part (4, 4)`` lands
+    from the face at ``centre (3,)`` facing ``normal (3,)`` (unit): its face centre's
+    distance and the angle between the face normals."""
+    pose = np.asarray(world_from_part, dtype=float)
+    facing = pose[:3, :3] @ [0.0, 0.0, -1.0]
+    angle = np.degrees(np.arccos(np.clip(facing @ normal, -1.0, 1.0)))
+    return float(np.linalg.norm(pose[:3, 3] - centre)), float(angle)
+
+
 def site_scan(
     seed: int = 0,
     noise: float = 0.5,

@@ -72,6 +72,27 @@ def fit_surfaces(
     return moving, fixed, implicit
 
 
+def measured(result: FitResult, size: float) -> dict:
+    """What a report gives of a fit (``fit``'s, and a run's fits into scans): its samples,
+    rms and the rms of the nearest 80% (target units), inlier share and distance,
+    iterations, seconds, noise, symmetry, pose covariance (6x6: translation in target
+    units, then rotation in radians, target frame) and its 95% half-widths
+    (``plus_minus``), the part's free axes judged in its ``size`` (target units)."""
+    return {
+        "samples": result.samples,
+        "rms": result.rms,
+        "trimmed_rms": result.trimmed_rms,
+        "inliers": result.inliers,
+        "inlier_distance": result.inlier_distance,
+        "iterations": result.iterations,
+        "seconds": result.seconds,
+        "noise": result.noise,
+        "symmetry": result.symmetry,
+        "covariance": result.covariance.tolist(),
+        "plus_minus": plus_minus(result.covariance, result.free, size),
+    }
+
+
 def _size(part: trimesh.Trimesh | np.ndarray) -> float:
     """The diagonal of a part's bounding box (its units), a mesh's or a cloud's."""
     points = part if isinstance(part, np.ndarray) else part.vertices
@@ -151,23 +172,13 @@ def fit_files(
         },
         "method": method,
         "loss": loss,
-        "samples": result.samples,
-        "rms": result.rms,
-        "trimmed_rms": result.trimmed_rms,
-        "inliers": result.inliers,
-        "inlier_distance": result.inlier_distance,
         "min_inliers": shares,
-        "iterations": result.iterations,
-        "seconds": result.seconds,
         "candidates": result.candidates,
         "ambiguous": result.ambiguous,
         "alternatives": [
             {"world_from_part": pose.tolist(), "rms": rms} for pose, rms in result.alternatives
         ],
-        "noise": result.noise,
-        "symmetry": result.symmetry,
-        "covariance": result.covariance.tolist(),
-        "plus_minus": plus_minus(result.covariance, result.free, _size(moving)),
+        **measured(result, _size(moving)),
     }
     limit = time_limit(method, seconds)
     if result.time_limited and limit is not None:

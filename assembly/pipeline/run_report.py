@@ -10,7 +10,7 @@ from assembly.core.elimination import NotFactored, unconnected
 from assembly.core.problem import Problem
 from assembly.core.state import State
 from assembly.core.status import Status
-from assembly.fitting.precision import plus_minus
+from assembly.pipeline.fit import measured
 from assembly.pipeline.run_summary import SIDES, constraint_label
 from assembly.piping.cutlist import bill_of_materials
 from assembly.piping.fabrication import Fabrication, Misfit
@@ -153,10 +153,8 @@ def judges_mates(spec: Spec) -> bool:
 
 def fit_report(spec: Spec) -> list[dict]:
     """The report's ``fits``: each fit into a scan (``assembly.spec.scan_parts``) with its
-    status, the region searched, its rms, inliers, estimated noise (the spec's length
-    units), pose ``covariance (6, 6)`` (translation in length units, rotation in radians,
-    world frame), 95% half-widths (``plus_minus``: position in length units, angles in
-    degrees, ``None`` along a symmetry) and the symmetry it leaves."""
+    status, the region searched, what the fit command reports of it (``measured``: in
+    the spec's length units and the world frame) and the pose it found."""
     out = []
     for fitted in spec.fits:
         result = fitted.made
@@ -168,19 +166,8 @@ def fit_report(spec: Spec) -> list[dict]:
                 "near": None if fitted.near is None else fitted.near.tolist(),
                 "radius": fitted.radius,
                 "points": fitted.points,
-                "samples": result.samples,
-                "rms": result.rms,
-                "inliers": result.inliers,
-                "inlier_distance": result.inlier_distance,
-                "noise": result.noise,
-                "covariance": result.covariance.tolist(),
-                "symmetry": result.symmetry,
-                "plus_minus": plus_minus(
-                    result.covariance, result.free, spec.parts[fitted.part].size
-                ),
+                **measured(result, spec.parts[fitted.part].size),
                 "world_from_part": result.world_from_part.tolist(),
-                "iterations": result.iterations,
-                "seconds": result.seconds,
             }
         )
     return out

@@ -17,11 +17,13 @@ import numpy as np
 import trimesh
 
 from assembly.fitting.sites import FLANGE, Site, site_scan
+from assembly.pipeline.run import run_spec
 
 SCAN = "site.ply"
 SPEC = "spool.toml"
 NEAR_DEVIATION = 20.0  # mm: how far from a face's centre its picked point lies
 NOZZLES = ("nozzle_a", "nozzle_b")
+TRAVEL_LENGTH = "travel.length"  # the piece rounded to the millimetre: the others take its cut
 TRAVEL = "length = { free = true, min = 100.0, max = 4000.0, step = 1.0 }"
 ROUTE = """
 [parts.spool_1]
@@ -137,3 +139,28 @@ def write_site(
     spec = folder / SPEC
     spec.write_text(spool_spec(site, seed))
     return spec, site
+
+
+def cut_values(report: dict) -> dict[str, float]:
+    """``{parameter: value}`` as a run's cut list gives them: a rounded parameter's
+    solved value, every other one's as cut (mm, degrees)."""
+    return {
+        e["parameter"]: e["solved"] if e["rounded"] else e["cut"]
+        for e in report["parameters"]["solved"]
+    }
+
+
+def true_cuts(folder: str | Path, site: Site, seed: int, scanned: dict) -> dict[str, float]:
+    """``{parameter: true value}`` of the spool on the site's true flanges, for the run
+    on its scan whose report is ``scanned``: the travel's solved length, and the other
+    pieces solved with the travel cut as the scanned run cut it (what they must be, that
+    piece cut). Writes ``truth.toml`` into ``folder``."""
+    spec = Path(folder) / "truth.toml"
+    spec.write_text(spool_spec(site, seed, truth=True))
+    found = cut_values(run_spec(spec).summary.report)
+    travel = next(
+        e["cut"] for e in scanned["parameters"]["solved"] if e["parameter"] == TRAVEL_LENGTH
+    )
+    spec.write_text(spool_spec(site, seed, truth=True, travel=travel))
+    held = cut_values(run_spec(spec).summary.report)
+    return {name: value if name == TRAVEL_LENGTH else held[name] for name, value in found.items()}

@@ -55,31 +55,37 @@ def cut_sensitivities(
     continuous solve (how far the ideal length is from what was computed); every other
     one's of the last solve, the rounded ones held at their cuts (what the others must
     be, those pieces cut)."""
-    original = rounding.original
+    original, freed = rounding.original, freed_problem(spec, fitted)
     names, continuous = sensitivities(
-        spec, original, rounding.member.problem, cast(State, rounding.continuous.state), fitted
+        original, freed, rounding.member.problem, cast(State, rounding.continuous.state), fitted
     )
     _, last = sensitivities(
-        spec, original, rounding.problem, cast(State, rounding.result.state), fitted
+        original, freed, rounding.problem, cast(State, rounding.result.state), fitted
     )
     rounded = np.isin(np.flatnonzero(original.parameter_free), rounding.rounded)
     return names, np.where(rounded[:, None], continuous, last)
 
 
+def freed_problem(spec: Spec, fitted: list[int]) -> Problem:
+    """The spec's problem with the parts ``fitted`` (indices among its parts) free: its
+    Jacobian has their pose columns."""
+    freed = copy.copy(spec)
+    freed.parts = [
+        replace(part, fixed=False) if i in fitted else part for i, part in enumerate(spec.parts)
+    ]
+    return build_problem(freed)[0]
+
+
 def sensitivities(
-    spec: Spec, original: Problem, problem: Problem, state: State, fitted: list[int]
+    original: Problem, freed: Problem, problem: Problem, state: State, fitted: list[int]
 ) -> tuple[list[str], np.ndarray]:
     """The names of the free parameters of ``original`` (the spec's problem) and
     ``(k, 6 F)``: each one's change (mm, degrees) per unit change of the poses of the
     parts ``fitted`` (indices among the spec's parts; translation in mm, rotation in
     radians, world frame, as ``Problem.retract`` moves a part) at the solution ``state``
     of ``problem`` (``original`` with some parameters held: a row is zero where it holds
-    its parameter)."""
-    freed_spec = copy.copy(spec)
-    freed_spec.parts = [
-        replace(part, fixed=False) if i in fitted else part for i, part in enumerate(spec.parts)
-    ]
-    freed, _ = build_problem(freed_spec)
+    its parameter); ``freed`` is ``original`` with the fitted parts free
+    (``freed_problem``)."""
     freed = freed.with_parameters(state.parameters, ~problem.parameter_free)
     columns = (freed.pose_column[fitted][:, None] + np.arange(POSE_SIZE)).ravel()
     by_fitted = freed.rows(state)[1][:, columns].toarray()

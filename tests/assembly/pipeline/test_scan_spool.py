@@ -10,29 +10,12 @@ import pytest
 
 from assembly.cli.main import main
 from assembly.pipeline.run import run_spec
-from assembly.pipeline.scan_site import spool_spec, write_site
+from assembly.pipeline.scan_site import cut_values, spool_spec, true_cuts, write_site
 from assembly.pipeline.uncertainty import cut_sensitivities
 from energies.rotations import exp
 
 SITES = [(1, 0.5, 0.15), (2, 0.3, 0.05), (3, 0.8, 0.25), (4, 0.5, 0.15), (5, 0.5, 0.0)]
-TRAVEL = "travel.length"  # the piece rounded to the millimetre: the others take its cut
 COVERED = 0.8  # of the 20 truths within ±: 95% expected (all 20 at these seeds)
-
-
-def solved(report, key="solved"):
-    """``{parameter: value}`` of a run's report (``key``: ``solved``, or ``cut``)."""
-    return {e["parameter"]: e[key] for e in report["parameters"]["solved"]}
-
-
-def truths(folder, site, seed, scanned):
-    """``{parameter: true value}`` on the true flanges: the travel's (rounded) solved
-    length, and the other pieces with the travel cut as the ``scanned`` run cut it."""
-    spec = folder / "truth.toml"
-    spec.write_text(spool_spec(site, seed, truth=True))
-    found = solved(run_spec(spec).summary.report)
-    spec.write_text(spool_spec(site, seed, truth=True, travel=solved(scanned, "cut")[TRAVEL]))
-    held = solved(run_spec(spec).summary.report)
-    return {name: found[name] if name == TRAVEL else held[name] for name in found}
 
 
 def test_the_cuts_on_scanned_flanges_hold_the_true_cuts_within_their_plus_minus(tmp_path):
@@ -50,10 +33,10 @@ def test_the_cuts_on_scanned_flanges_hold_the_true_cuts_within_their_plus_minus(
         with open(out / "cutlist.csv") as rows:
             cuts = {row["part"]: row for row in csv.DictReader(rows)}
         assert cuts["travel"]["plus_minus"] and not cuts["spool_1"]["plus_minus"]
-        truth = truths(tmp_path / str(seed), site, seed, report)
-        for entry in report["parameters"]["solved"]:
-            name, half = entry["parameter"], entry["plus_minus"]
-            value = entry["solved"] if entry["rounded"] else entry["cut"]
+        truth = true_cuts(tmp_path / str(seed), site, seed, report)
+        halves = {e["parameter"]: e["plus_minus"] for e in report["parameters"]["solved"]}
+        for name, value in cut_values(report).items():
+            half = halves[name]
             assert abs(value - truth[name]) < 4.0 * half, name
             inside += abs(value - truth[name]) <= half
             count += 1
@@ -70,12 +53,10 @@ def test_the_sensitivities_of_the_cuts_are_those_of_the_solve(tmp_path):
     names, sensitivity = cut_sensitivities(spec, rounding, fitted)
     report = outcome.summary.report
     rounded = [e["rounded"] for e in report["parameters"]["solved"]]
-    assert names == list(solved(report)) and rounded == [False, True, False, False]
+    assert names == list(cut_values(report)) and rounded == [False, True, False, False]
 
     def values(report):  # as the cut list gives them: the travel solved, the others cut
-        return np.where(
-            rounded, list(solved(report).values()), list(solved(report, "cut").values())
-        )
+        return np.array(list(cut_values(report).values()))
 
     base = values(report)
     for column, step in ((2, 0.01), (4, 1e-4), (11, 1e-4)):
